@@ -1,0 +1,34 @@
+# The two commands of the README: `make demo` (the paper's scenarios end to end) and `make test`.
+# Both create .venv/ on first use and install the project into it, so that .venv/bin/ft is the CLI.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+PACKAGES := ft_msgs_py ft_sim ft_controller ft_supervisor ros2_ws/ft_bringup
+PKG_SOURCES := $(shell find $(PACKAGES) -name setup.py -o -name package.xml 2>/dev/null)
+OUT ?= runs/paper
+PYTEST_ARGS ?=
+
+.PHONY: demo test lint bench clean venv
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: requirements.txt $(PKG_SOURCES)
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e ./$(p))
+	@touch $@
+
+demo: venv
+	$(BIN)/ft run paper --out $(OUT)
+
+test: venv
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+lint: venv
+	$(BIN)/ruff check .
+
+bench: venv
+	$(BIN)/ft bench
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

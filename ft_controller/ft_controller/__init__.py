@@ -1,0 +1,1 @@
+"""Computed-torque + PID controller with its own (erroneous) model, torque distribution, controller node."""

@@ -1,0 +1,1 @@
+"""The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage and event codes, message <-> numpy conversions."""

@@ -1,0 +1,98 @@
+"""Rigid-body dynamics of a planar chain, by Pinocchio.
+
+``RobotDynamics`` wraps one Pinocchio model and its data. Joint order is the URDF's; all vectors
+are in joint space: q [rad], qd [rad/s], qdd [rad/s^2], tau [N m]. Poses are of the tip frame in the
+world frame as (x [m], y [m], phi [rad]) with phi measured from the world +x axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import pinocchio as pin
+
+GRAVITY_M_S2 = 9.81
+
+
+class RobotDynamics:
+    """Dynamics of one serial chain; ``reduced()`` gives the chain with joints locked."""
+
+    def __init__(
+        self,
+        model: pin.Model,
+        joint_names: list[str],
+        tip_frame: str = "tool0",
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.joint_names = list(joint_names)
+        self.n = model.nq
+        self.tip_frame = tip_frame
+        self._tip_id = model.getFrameId(tip_frame)
+
+    @classmethod
+    def from_urdf(
+        cls, urdf_xml: str, gravity_m_s2: float = GRAVITY_M_S2, tip_frame: str = "tool0"
+    ) -> RobotDynamics:
+        """Build from URDF text; gravity acts along world -y."""
+        model = pin.buildModelFromXML(urdf_xml)
+        model.gravity.linear = np.array([0.0, -gravity_m_s2, 0.0])
+        names = [model.names[i] for i in range(1, model.njoints)]
+        if model.nq != len(names):
+            raise ValueError("every joint must be revolute (nq = 1 per joint)")
+        return cls(model, names, tip_frame)
+
+    # --- dynamics ---------------------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q), symmetric (n, n)."""
+        m = pin.crba(self.model, self.data, q)
+        return np.triu(m) + np.triu(m, 1).T
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """C(q, qd) qd + G(q) [N m]."""
+        return pin.nonLinearEffects(self.model, self.data, q, qd).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """tau = M qdd + C qd + G (RNEA) [N m]."""
+        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """qdd = M^-1 (tau - C qd - G) (ABA) [rad/s^2]."""
+        return pin.aba(self.model, self.data, q, qd, tau).copy()
+
+    def kinetic_energy(self, q: np.ndarray, qd: np.ndarray) -> float:
+        """Kinetic energy [J]."""
+        return float(0.5 * qd @ self.mass_matrix(q) @ qd)
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy [J], zero at y = 0."""
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    # --- kinematics -------------------------------------------------------------------------
+    def tip_pose(self, q: np.ndarray) -> np.ndarray:
+        """(x, y, phi) of the tip frame in the world."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        placement = self.data.oMf[self._tip_id]
+        rot = placement.rotation
+        return np.array([placement.translation[0], placement.translation[1], np.arctan2(rot[1, 0], rot[0, 0])])
+
+    # --- reduction --------------------------------------------------------------------------
+    def reduced(self, locked: Mapping[int, float]) -> RobotDynamics:
+        """The chain with joint index i (0-based, URDF order) locked at angle ``locked[i]`` [rad]."""
+        if not locked:
+            return self
+        q_ref = pin.neutral(self.model)
+        for i, angle in locked.items():
+            if not 0 <= i < self.n:
+                raise ValueError(f"joint index {i} out of range 0..{self.n - 1}")
+            q_ref[i] = angle
+        joint_ids = sorted(i + 1 for i in locked)  # Pinocchio joint 0 is the universe
+        reduced = pin.buildReducedModel(self.model, joint_ids, q_ref)
+        reduced.gravity = self.model.gravity
+        names = [reduced.names[i] for i in range(1, reduced.njoints)]
+        return RobotDynamics(reduced, names, self.tip_frame)

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ft_supervisor</name>
+  <version>0.1.0</version>
+  <description>Fault detection, the recovery state machine, trajectory planning and inverse kinematics; supervisor and planner nodes.</description>
+  <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ft_msgs_py</exec_depend>
+  <exec_depend>ft_sim</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

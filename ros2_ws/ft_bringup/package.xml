@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ft_bringup</name>
+  <version>0.1.0</version>
+  <description>Scenarios, the direct and graph runners, the ft command line, MCAP recorder and player.</description>
+  <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ft_msgs_py</exec_depend>
+  <exec_depend>ft_sim</exec_depend>
+  <exec_depend>ft_controller</exec_depend>
+  <exec_depend>ft_supervisor</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
