@@ -1,0 +1,85 @@
+"""Computed torque + PID (paper eq. 6) on the controlled joints, with the controller's own model.
+
+tau_c = M^_c(q) (qdd_d + Kv e_dot + Kp e + KI int e) + h^_c(q, qd), e = q_d - q, on the controlled
+coordinates of the current mode (serial: the free joints; five-bar: the active set), then
+distributed onto all actuators by the model (serial: scatter; five-bar: eq. 2-4 with W). ``^`` is the
+controller's model, built with the scenario's model error; with joints locked it is the reduced model
+of that erroneous model.
+
+Integral term: e is integrated by the rectangle rule, int_k = int_{k-1} + e_k dt. It is reset to zero
+whenever the controlled set, the set of joints treated as locked or the recovery stage changes (when
+``controller.reset_integral_on_switch``, the default): the old integral belongs to another robot and
+another reference. A joint treated as locked contributes nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ft_controller.gains import Gains, gains_from_config
+from ft_msgs_py.layouts import DesiredState, SupervisorOutput
+from ft_msgs_py.samples import JointSample
+from ft_sim.manipulator import Manipulator
+from ft_sim.robots import build_manipulator
+
+
+class ControllerCore:
+    """One controller: call ``compute`` once per step with sample k, desired k and mode k-1."""
+
+    def __init__(self, model: Manipulator, gains: Gains, dt_s: float, locks_failed_joints: bool,
+                 reset_integral_on_switch: bool = True) -> None:
+        self.model = model
+        self.gains = gains
+        self.dt_s = dt_s
+        self.n = model.n
+        self.locks_failed_joints = locks_failed_joints
+        self.reset_integral_on_switch = reset_integral_on_switch
+        self.integral = np.zeros(self.n)
+        self._signature: tuple | None = None
+        self.integral_resets: list[int] = []
+
+    def compute(self, sample: JointSample, desired: DesiredState, mode: SupervisorOutput) -> np.ndarray:
+        """Torque command [N m] for all n joints (0 for failed actuators)."""
+        q, qd = sample.position, sample.velocity
+        if mode.safe_stop:
+            return np.zeros(self.n)
+        failed = np.flatnonzero(mode.failed)
+        locked = {int(j): float(q[j]) for j in failed} if self.locks_failed_joints else {}
+        controlled = tuple(int(i) for i in np.flatnonzero(mode.active))
+        signature = (controlled, tuple(sorted(locked)), int(mode.stage))
+        if signature != self._signature:
+            if self.reset_integral_on_switch and self._signature is not None:
+                self.integral[:] = 0.0
+                self.integral_resets.append(sample.step)
+            self._signature = signature
+        idx = list(controlled)
+        e = desired.position[idx] - q[idx]
+        e_dot = desired.velocity[idx] - qd[idx]
+        self.integral[idx] += e * self.dt_s
+        g = self.gains
+        accel = (
+            desired.acceleration[idx] + g.kv[idx] * e_dot + g.kp[idx] * e + g.ki[idx] * self.integral[idx]
+        )
+        m_c, h_c = self.model.controlled_dynamics(q, qd, controlled, locked)
+        tau_c = m_c @ accel + h_c
+        tau = self.model.distribute(tau_c, q, controlled, mode.weights)
+        tau[failed] = 0.0
+        return tau
+
+
+def build_controller_core(scenario: Mapping[str, Any]) -> ControllerCore:
+    """The controller of a validated scenario: its model carries ``controller.model_error``."""
+    robot = scenario["robot"]
+    ctl = scenario["controller"]
+    model = build_manipulator(robot, ctl["model_error"])
+    gains = gains_from_config(ctl["gains"], model.n)
+    return ControllerCore(
+        model,
+        gains,
+        scenario["run"]["dt_s"],
+        locks_failed_joints=robot["kind"] == "serial",
+        reset_integral_on_switch=ctl["reset_integral_on_switch"],
+    )

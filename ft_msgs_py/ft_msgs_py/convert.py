@@ -1,0 +1,196 @@
+"""Records <-> ROS 2 messages. The nodes and the direct runner's recorder use only these.
+
+Times: ROS stamps carry sim time t_k = k * dt. Float64MultiArray layouts are in ``layouts``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from ft_msgs_py.codes import ActuatorHealth, Stage
+from ft_msgs_py.layouts import DesiredState, Layout, SupervisorOutput, desired_layout, supervisor_layout
+from ft_msgs_py.samples import FaultTruth, JointSample
+
+WORLD_FRAME = "world"
+
+
+def time_msg(time_ns: int) -> Time:
+    return Time(sec=int(time_ns // 1_000_000_000), nanosec=int(time_ns % 1_000_000_000))
+
+
+def stamp_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def step_time_ns(step: int, dt_s: float) -> int:
+    """Sim time of ``step`` in integer nanoseconds (exact for dt a whole number of ns)."""
+    return int(step) * int(round(dt_s * 1e9))
+
+
+def clock_msg(time_ns: int) -> Clock:
+    return Clock(clock=time_msg(time_ns))
+
+
+# --- /joint_states ----------------------------------------------------------------------------
+def sample_to_joint_state(sample: JointSample, joint_names: Sequence[str], dt_s: float) -> JointState:
+    msg = JointState()
+    msg.header.stamp = time_msg(step_time_ns(sample.step, dt_s))
+    msg.header.frame_id = ""
+    msg.name = list(joint_names)
+    msg.position = sample.position.tolist()
+    msg.velocity = sample.velocity.tolist()
+    msg.effort = sample.effort.tolist()
+    return msg
+
+
+def joint_state_to_sample(msg: JointState, dt_s: float) -> JointSample:
+    t_ns = stamp_ns(msg.header.stamp)
+    dt_ns = int(round(dt_s * 1e9))
+    return JointSample(
+        step=int(round(t_ns / dt_ns)),
+        time_s=t_ns * 1e-9,
+        position=np.asarray(msg.position, dtype=float),
+        velocity=np.asarray(msg.velocity, dtype=float),
+        effort=np.asarray(msg.effort, dtype=float),
+    )
+
+
+# --- labelled Float64MultiArray ---------------------------------------------------------------
+def _labelled(layout: Layout, data: np.ndarray) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=name, size=size, stride=size) for name, size in layout.fields]
+    msg.layout.data_offset = 0
+    msg.data = np.asarray(data, dtype=float).tolist()
+    return msg
+
+
+def mode_to_msg(mode: SupervisorOutput) -> Float64MultiArray:
+    return _labelled(supervisor_layout(mode.failed.shape[0]), mode.to_array())
+
+
+def msg_to_mode(msg: Float64MultiArray, n: int) -> SupervisorOutput:
+    return SupervisorOutput.from_array(np.asarray(msg.data, dtype=float), n)
+
+
+def desired_to_msg(desired: DesiredState) -> Float64MultiArray:
+    return _labelled(desired_layout(desired.position.shape[0]), desired.to_array())
+
+
+def msg_to_desired(msg: Float64MultiArray, n: int) -> DesiredState:
+    return DesiredState.from_array(np.asarray(msg.data, dtype=float), n)
+
+
+def truth_layout(n: int) -> Layout:
+    return Layout((("step", 1), ("health", n)))
+
+
+def truth_to_msg(truth: FaultTruth) -> Float64MultiArray:
+    n = truth.health.shape[0]
+    return _labelled(truth_layout(n), np.concatenate([[truth.step], truth.health.astype(float)]))
+
+
+def msg_to_truth(msg: Float64MultiArray, n: int) -> FaultTruth:
+    data = np.asarray(msg.data, dtype=float)
+    truth_layout(n).check(data, "/ft/fault_truth")
+    return FaultTruth(step=int(data[0]), health=data[1:].astype(int))
+
+
+# --- /effort_controller/commands --------------------------------------------------------------
+def command_to_msg(tau: np.ndarray) -> Float64MultiArray:
+    """Plain data in joint order, as ros2_control's JointGroupEffortController takes it (no layout)."""
+    msg = Float64MultiArray()
+    msg.data = np.asarray(tau, dtype=float).tolist()
+    return msg
+
+
+def msg_to_command(msg: Float64MultiArray, n: int) -> np.ndarray:
+    """The command as an array; a wrong length gives NaNs so that the simulator's guard rejects it."""
+    data = np.asarray(msg.data, dtype=float)
+    if data.shape != (n,):
+        return np.full(n, np.nan)
+    return data
+
+
+# --- end-effector pose -----------------------------------------------------------------------
+def ee_pose_msg(pose: np.ndarray, time_ns: int) -> PoseStamped:
+    """(x, y, phi) in the world frame as a PoseStamped (rotation phi about z)."""
+    msg = PoseStamped()
+    msg.header.stamp = time_msg(time_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.pose.position.x = float(pose[0])
+    msg.pose.position.y = float(pose[1])
+    msg.pose.orientation.z = float(np.sin(pose[2] / 2.0))
+    msg.pose.orientation.w = float(np.cos(pose[2] / 2.0))
+    return msg
+
+
+def ee_pose_from_msg(msg: PoseStamped) -> np.ndarray:
+    o = msg.pose.orientation
+    return np.array([msg.pose.position.x, msg.pose.position.y, 2.0 * np.arctan2(o.z, o.w)])
+
+
+# --- events and diagnostics --------------------------------------------------------------------
+def event_msg(event: dict) -> String:
+    """One event as compact JSON: {"step", "time_s", "event", ... free fields}."""
+    return String(data=json.dumps(event, sort_keys=True))
+
+
+def msg_to_event(msg: String) -> dict:
+    return json.loads(msg.data)
+
+
+_HEALTH_LEVEL = {
+    ActuatorHealth.HEALTHY: DiagnosticStatus.OK,
+    ActuatorHealth.PARTIAL: DiagnosticStatus.WARN,
+    ActuatorHealth.FAILED: DiagnosticStatus.ERROR,
+    ActuatorHealth.LOCKED: DiagnosticStatus.ERROR,
+}
+
+
+def diagnostics_msg(
+    time_ns: int,
+    joint_names: Sequence[str],
+    health: Sequence[int],
+    stage: Stage,
+    hardware_id: str = "ft_manipulator",
+    source: str = "ft_supervisor",
+    detail: str = "",
+) -> DiagnosticArray:
+    """Per-joint actuator health (one status each, named '<source>: actuator <joint>') and the stage."""
+    msg = DiagnosticArray()
+    msg.header.stamp = time_msg(time_ns)
+    statuses = []
+    for name, h in zip(joint_names, health, strict=True):
+        code = ActuatorHealth(int(h))
+        statuses.append(
+            DiagnosticStatus(
+                level=_HEALTH_LEVEL[code],
+                name=f"{source}: actuator {name}",
+                message=code.name.lower(),
+                hardware_id=hardware_id,
+                values=[KeyValue(key="joint", value=name), KeyValue(key="health", value=code.name)],
+            )
+        )
+    stage_level = DiagnosticStatus.OK if stage in (Stage.NORMAL,) else DiagnosticStatus.WARN
+    if stage == Stage.SAFE_STOP:
+        stage_level = DiagnosticStatus.ERROR
+    statuses.append(
+        DiagnosticStatus(
+            level=stage_level,
+            name=f"{source}: recovery stage",
+            message=detail or stage.name.lower(),
+            hardware_id=hardware_id,
+            values=[KeyValue(key="stage", value=stage.name), KeyValue(key="stage_code", value=str(int(stage)))],
+        )
+    )
+    msg.status = statuses
+    return msg

@@ -1,0 +1,214 @@
+"""Labelled layouts of every Float64MultiArray of the graph, and the plain records they carry.
+
+Pure Python + numpy (the cores use the records). A layout is an ordered list of named fields, each a
+fixed number of float64 values; in a Float64MultiArray each field is one ``MultiArrayDimension``
+(label = field name, size = field length, stride = field length), ``data_offset = 0``, and ``data``
+is the fields concatenated in order. Integers (steps, codes) travel as exact floats; booleans as 0/1;
+"not yet" times as -1 steps.
+
+Joint vectors are in the robot's joint order (``joint_names`` of the scenario); every vector has all
+``n`` joints, whatever is locked or passive.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ft_msgs_py.codes import Stage, Strategy
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Ordered (name, size) fields of one flat float64 array."""
+
+    fields: tuple[tuple[str, int], ...]
+
+    @property
+    def size(self) -> int:
+        return sum(s for _, s in self.fields)
+
+    def slices(self) -> dict[str, slice]:
+        out, i = {}, 0
+        for name, size in self.fields:
+            out[name] = slice(i, i + size)
+            i += size
+        return out
+
+    def check(self, data: np.ndarray, what: str) -> None:
+        if data.shape != (self.size,):
+            raise ValueError(f"{what}: expected {self.size} values {self.fields}, got {data.shape}")
+
+
+def supervisor_layout(n: int) -> Layout:
+    """Layout of ``/ft/supervisor/mode`` (``SupervisorOutput``) for an n-joint robot."""
+    return Layout(
+        (
+            ("step", 1),
+            ("stage", 1),
+            ("strategy", 1),
+            ("failure_count", 1),
+            ("failed", n),
+            ("brake", n),
+            ("lock", n),
+            ("active", n),
+            ("weights", n),
+            ("failure_step", 1),
+            ("detected_step", 1),
+            ("emergency_end_step", 1),
+            ("recovery_end_step", 1),
+            ("target_path_time_s", 1),
+            ("path_time_offset_s", 1),
+            ("safe_stop", 1),
+        )
+    )
+
+
+def desired_layout(n: int) -> Layout:
+    """Layout of ``/ft/desired_state`` (``DesiredState``)."""
+    return Layout(
+        (
+            ("step", 1),
+            ("position", n),
+            ("velocity", n),
+            ("acceleration", n),
+            ("controlled", n),
+            ("path_time_s", 1),
+            ("ee_pose", 3),
+            ("ee_velocity", 3),
+            ("ee_acceleration", 3),
+        )
+    )
+
+
+@dataclass
+class SupervisorOutput:
+    """The supervisor's decision taken at ``step`` from the state of that step.
+
+    Applies to the simulator (brake, lock) and to the controller from step + 1, and to the planner's
+    desired state from step + 2 (see docs/LOCKSTEP.md). Step fields are -1 until they are known.
+    ``failed``: actuators detected as failed; ``brake``: brake engaged; ``lock``: joints the simulator must
+    hold locked from now on (forced if the brake has not stopped them); ``active``: the controlled
+    (independent) joints; ``weights``: diagonal of the torque-distribution weight W (0 = no torque).
+    """
+
+    step: int
+    stage: Stage
+    strategy: Strategy
+    failed: np.ndarray
+    brake: np.ndarray
+    lock: np.ndarray
+    active: np.ndarray
+    weights: np.ndarray
+    failure_count: int = 0
+    failure_step: int = -1
+    detected_step: int = -1
+    emergency_end_step: int = -1
+    recovery_end_step: int = -1
+    target_path_time_s: float = float("nan")
+    path_time_offset_s: float = 0.0
+    safe_stop: bool = False
+
+    @classmethod
+    def initial(cls, n: int, strategy: Strategy, active: np.ndarray | None = None) -> SupervisorOutput:
+        """The decision in force before the supervisor's first message (step -1)."""
+        act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        z = np.zeros(n, dtype=bool)
+        return cls(-1, Stage.NORMAL, strategy, z.copy(), z.copy(), z.copy(), act, np.ones(n))
+
+    def to_array(self) -> np.ndarray:
+        n = self.failed.shape[0]
+        return np.concatenate(
+            [
+                [self.step, int(self.stage), int(self.strategy), self.failure_count],
+                self.failed,
+                self.brake,
+                self.lock,
+                self.active,
+                self.weights,
+                [
+                    self.failure_step,
+                    self.detected_step,
+                    self.emergency_end_step,
+                    self.recovery_end_step,
+                    self.target_path_time_s,
+                    self.path_time_offset_s,
+                    float(self.safe_stop),
+                ],
+            ]
+        ).astype(float).reshape(supervisor_layout(n).size)
+
+    @classmethod
+    def from_array(cls, data: np.ndarray, n: int) -> SupervisorOutput:
+        data = np.asarray(data, dtype=float)
+        layout = supervisor_layout(n)
+        layout.check(data, "/ft/supervisor/mode")
+        s = layout.slices()
+        return cls(
+            step=int(data[s["step"]][0]),
+            stage=Stage(int(data[s["stage"]][0])),
+            strategy=Strategy(int(data[s["strategy"]][0])),
+            failure_count=int(data[s["failure_count"]][0]),
+            failed=data[s["failed"]] > 0.5,
+            brake=data[s["brake"]] > 0.5,
+            lock=data[s["lock"]] > 0.5,
+            active=data[s["active"]] > 0.5,
+            weights=data[s["weights"]].copy(),
+            failure_step=int(data[s["failure_step"]][0]),
+            detected_step=int(data[s["detected_step"]][0]),
+            emergency_end_step=int(data[s["emergency_end_step"]][0]),
+            recovery_end_step=int(data[s["recovery_end_step"]][0]),
+            target_path_time_s=float(data[s["target_path_time_s"]][0]),
+            path_time_offset_s=float(data[s["path_time_offset_s"]][0]),
+            safe_stop=bool(data[s["safe_stop"]][0] > 0.5),
+        )
+
+
+@dataclass
+class DesiredState:
+    """The planner's desired joint state for ``step`` (all n joints; ``controlled`` marks the joints the
+    controller tracks) and the end-effector reference it came from (path time, pose, derivatives)."""
+
+    step: int
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    controlled: np.ndarray
+    path_time_s: float
+    ee_pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ee_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ee_acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def to_array(self) -> np.ndarray:
+        return np.concatenate(
+            [
+                [self.step],
+                self.position,
+                self.velocity,
+                self.acceleration,
+                self.controlled.astype(float),
+                [self.path_time_s],
+                self.ee_pose,
+                self.ee_velocity,
+                self.ee_acceleration,
+            ]
+        )
+
+    @classmethod
+    def from_array(cls, data: np.ndarray, n: int) -> DesiredState:
+        data = np.asarray(data, dtype=float)
+        layout = desired_layout(n)
+        layout.check(data, "/ft/desired_state")
+        s = layout.slices()
+        return cls(
+            step=int(data[s["step"]][0]),
+            position=data[s["position"]].copy(),
+            velocity=data[s["velocity"]].copy(),
+            acceleration=data[s["acceleration"]].copy(),
+            controlled=data[s["controlled"]] > 0.5,
+            path_time_s=float(data[s["path_time_s"]][0]),
+            ee_pose=data[s["ee_pose"]].copy(),
+            ee_velocity=data[s["ee_velocity"]].copy(),
+            ee_acceleration=data[s["ee_acceleration"]].copy(),
+        )

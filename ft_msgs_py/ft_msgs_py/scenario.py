@@ -1,0 +1,458 @@
+"""Scenario files: schema, defaults, validation, ``--set`` overrides. Every node reads the same file.
+
+A scenario is YAML; after ``load_scenario`` it is a plain dict with every default filled in (what
+``scenario.yaml`` of a run holds). Any problem raises ``ScenarioError`` with one line that names the
+file, the field (dotted path) and the value. Units are in the field names (_s, _m, _deg, _nm ...).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+SCENARIO_PACKAGE = "ft_bringup"
+SCENARIO_DIR = "config/scenarios"
+
+GAIN_SETS: dict[str, tuple[float, float, float]] = {
+    # (Kv, Kp, KI) of the paper; poles of s^3 + Kv s^2 + Kp s + KI
+    "I": (15.0, 74.0, 120.0),  # -4, -5, -6
+    "II": (30.0, 299.0, 990.0),  # -9, -10, -11
+    "III": (60.0, 1199.0, 7980.0),  # -19, -20, -21
+}
+
+SERIAL_JOINTS = ["phi1", "phi2", "phi3", "phi4"]
+FIVEBAR_JOINTS = ["leg1_phi1", "leg1_phi2", "leg2_phi1", "leg2_phi2"]
+
+ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
+    "serial": {
+        "joint_names": SERIAL_JOINTS,
+        "lengths_m": [1.0, 1.0, 1.0, 1.0],
+        "izz_kgm2": [0.05, 0.03, 0.02, 0.075],
+        "masses_kg": None,
+        "com_fraction": [0.5, 0.5, 0.5, 0.5],
+        "base_separation_m": None,
+        "leg2_elbow": None,
+    },
+    "fivebar": {
+        "joint_names": FIVEBAR_JOINTS,
+        "lengths_m": [1.0, 0.8, 1.0, 0.8],
+        "izz_kgm2": [0.25, 0.1, 0.25, 0.1],
+        "masses_kg": None,
+        "com_fraction": [0.5, 0.5, 0.5, 0.5],
+        "base_separation_m": 0.6,
+        "leg2_elbow": 1,
+    },
+}
+
+TRAJECTORY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "serial": {"joints": SERIAL_JOINTS, "start_deg": [0.0, 0.0, 0.0, 0.0], "end_deg": [30.0, 20.0, 60.0, 20.0]},
+    "fivebar": {"joints": ["leg1_phi1", "leg1_phi2"], "start_deg": [120.0, -90.0], "end_deg": [60.0, -30.0]},
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario problem, one line: '<file>: <field>: <what> (got <value>)'."""
+
+
+# --- the schema -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class F:
+    """One leaf field: kind is 'float', 'int', 'bool', 'str', 'floats' (list), 'strs' (list), 'gains'."""
+
+    kind: str
+    default: Any = None
+    check: Callable[[Any], str | None] | None = None
+    nullable: bool = False
+    choices: tuple[str, ...] = ()
+
+
+def _positive(v: Any) -> str | None:
+    return None if v > 0 else "must be > 0"
+
+
+def _nonneg(v: Any) -> str | None:
+    return None if v >= 0 else "must be >= 0"
+
+
+def _all_positive(v: Sequence[float]) -> str | None:
+    return None if all(x > 0 for x in v) else "every value must be > 0"
+
+
+def _all_nonneg(v: Sequence[float]) -> str | None:
+    return None if all(x >= 0 for x in v) else "every value must be >= 0"
+
+
+def _fraction(v: float) -> str | None:
+    return None if 0.0 <= v <= 1.0 else "must be within [0, 1]"
+
+
+def _fractions(v: Sequence[float]) -> str | None:
+    return None if all(0.0 < x < 1.0 for x in v) else "every value must be within (0, 1)"
+
+
+def _error_fraction(v: float) -> str | None:
+    return None if -0.9 < v < 0.9 else "must be within (-0.9, 0.9)"
+
+
+SCHEMA: dict[str, Any] = {
+    "name": F("str", ""),
+    "description": F("str", ""),
+    "robot": {
+        "kind": F("str", "serial", choices=("serial", "fivebar")),
+        "joint_names": F("strs"),
+        "lengths_m": F("floats", check=_all_positive),
+        "izz_kgm2": F("floats", check=_all_positive),
+        "masses_kg": F("floats", check=_all_positive, nullable=True),
+        "com_fraction": F("floats", check=_fractions),
+        "gravity_m_s2": F("float", 9.81, check=_nonneg),
+        "base_separation_m": F("float", check=_positive, nullable=True),
+        "leg2_elbow": F("int", nullable=True, check=lambda v: None if v in (-1, 1) else "must be -1 or 1"),
+        "torque_limits_nm": F("floats", check=_all_positive, nullable=True),
+        "viscous_friction_nms_per_rad": F("floats", check=_all_nonneg, nullable=True),
+        "coulomb_friction_nm": F("floats", check=_all_nonneg, nullable=True),
+    },
+    "run": {
+        "dt_s": F("float", 0.001, check=lambda v: None if 0 < v <= 0.1 else "must be within (0, 0.1]"),
+        "substeps": F("int", 1, check=_positive),
+        "duration_s": F("float", check=_positive, nullable=True),
+    },
+    "trajectory": {
+        "duration_s": F("float", 10.0, check=_positive),
+        "joints": F("strs"),
+        "start_deg": F("floats"),
+        "end_deg": F("floats"),
+    },
+    "controller": {
+        "gains": F("gains", "I"),
+        "model_error": {
+            "inertia": F("float", 0.0, check=_error_fraction),
+            "com": F("float", 0.0, check=_error_fraction),
+            "mass": F("float", 0.0, check=_error_fraction),
+        },
+        "reset_integral_on_switch": F("bool", True),
+    },
+    "faults": "FAULT_LIST",
+    "detection": {
+        "method": F("str", "latency", choices=("latency",)),
+        "latency_s": F("float", 0.2, check=_nonneg),
+    },
+    "recovery": {
+        "strategy": F("str", "failure_point", choices=("failure_point", "rejoin")),
+        "emergency_s": F("float", 0.1, check=_positive),
+        "recovery_s": F("float", 0.5, check=_positive),
+        "rejoin_lead_s": F("float", 0.0, check=_nonneg),
+        "emergency_reference": F("str", "hold", choices=("hold",)),
+        "min_active_set_condition": F("float", 1.0e6, check=_positive),
+    },
+    "brake": {
+        "viscous_nms_per_rad": F("float", 1.0e5, check=_positive),
+        "max_torque_nm": F("float", 100.0, check=_positive),
+        "lock_speed_rad_s": F("float", 1.0e-3, check=_positive),
+    },
+    "sensors": {
+        "position_noise_std_rad": F("float", 0.0, check=_nonneg),
+        "velocity_noise_std_rad_s": F("float", 0.0, check=_nonneg),
+        "position_quantum_rad": F("float", 0.0, check=_nonneg),
+        "seed": F("int", 0),
+    },
+    "success": {
+        "final_ee_error_m": F("float", 0.01, check=_positive),
+        "rms_ee_error_after_recovery_m": F("float", 0.01, check=_positive),
+    },
+}
+
+FAULT_SCHEMA: dict[str, F] = {
+    "joint": F("str"),
+    "time_s": F("float"),
+    "kind": F("str", "full", choices=("full", "partial")),
+    "effectiveness": F("float", 0.0, check=_fraction),
+    "torque_limit_nm": F("float", math.inf, check=_positive),
+}
+
+
+# --- loading ----------------------------------------------------------------------------------
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped in ft_bringup/config/scenarios."""
+    root = resources.files(SCENARIO_PACKAGE).joinpath(SCENARIO_DIR)
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
+
+
+def resolve_scenario_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise ScenarioError(f"{name_or_path}: no such scenario file")
+        return p
+    root = resources.files(SCENARIO_PACKAGE).joinpath(SCENARIO_DIR)
+    candidate = Path(str(root.joinpath(f"{name_or_path}.yaml")))
+    if not candidate.is_file():
+        names = ", ".join(shipped_scenarios())
+        raise ScenarioError(f"{name_or_path}: neither a file nor a shipped scenario (shipped: {names})")
+    return candidate
+
+
+def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """Read, override (``key.path=value``, value parsed as YAML), validate and fill a scenario."""
+    path = resolve_scenario_path(name_or_path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: the top level must be a mapping (got {type(raw).__name__})")
+    for item in overrides:
+        apply_override(raw, item, str(path))
+    return validate_scenario(raw, str(path))
+
+
+def apply_override(tree: dict[str, Any], item: str, source: str = "--set") -> None:
+    """Apply one ``a.b.c=value`` override in place (list elements by index: ``faults.0.time_s=5``)."""
+    if "=" not in item:
+        raise ScenarioError(f"--set {item}: expected key.path=value")
+    key, text = item.split("=", 1)
+    try:
+        value = yaml.safe_load(text) if text != "" else ""
+    except yaml.YAMLError:
+        raise ScenarioError(f"--set {item}: value is not valid YAML (got {text!r})") from None
+    parts = key.strip().split(".")
+    node: Any = tree
+    for i, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            node = _list_item(node, part, item)
+            continue
+        if part not in node or node[part] is None:
+            nxt = parts[i + 1]
+            node[part] = [] if nxt.isdigit() else {}
+        node = node[part]
+    last = parts[-1]
+    if isinstance(node, list):
+        idx = int(last) if last.isdigit() else -1
+        if not 0 <= idx <= len(node):
+            raise ScenarioError(f"--set {item}: list index {last} out of range (length {len(node)})")
+        if idx == len(node):
+            node.append(value)
+        else:
+            node[idx] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(f"--set {item}: {'.'.join(parts[:-1])} is not a mapping")
+
+
+def _list_item(node: list, part: str, item: str) -> Any:
+    if not part.isdigit() or int(part) > len(node):
+        raise ScenarioError(f"--set {item}: list index {part} out of range (length {len(node)})")
+    if int(part) == len(node):
+        node.append({})
+    return node[int(part)]
+
+
+def validate_scenario(raw: Mapping[str, Any], source: str = "<scenario>") -> dict[str, Any]:
+    """Check types and ranges and fill every default; returns a new dict."""
+    tree = copy.deepcopy(dict(raw))
+    robot = tree.get("robot") or {}
+    if not isinstance(robot, dict):
+        raise ScenarioError(f"{source}: robot: must be a mapping (got {robot!r})")
+    kind = robot.get("kind", "serial")
+    if kind not in ROBOT_DEFAULTS:
+        raise ScenarioError(f"{source}: robot.kind: must be one of serial, fivebar (got {kind!r})")
+    out = _fill(tree, SCHEMA, "", source, kind)
+    _cross_checks(out, source)
+    return out
+
+
+def _fill(tree: Any, schema: Mapping[str, Any], prefix: str, source: str, kind: str) -> dict[str, Any]:
+    if tree is None:
+        tree = {}
+    if not isinstance(tree, dict):
+        raise ScenarioError(f"{source}: {prefix.rstrip('.') or '<top>'}: must be a mapping (got {tree!r})")
+    unknown = sorted(set(tree) - set(schema))
+    if unknown:
+        where = f"{prefix}{unknown[0]}"
+        raise ScenarioError(
+            f"{source}: {where}: unknown key (got {tree[unknown[0]]!r}; allowed: {', '.join(schema)})"
+        )
+    out: dict[str, Any] = {}
+    for key, spec in schema.items():
+        path = f"{prefix}{key}"
+        value = tree.get(key)
+        if spec == "FAULT_LIST":
+            out[key] = _faults(value, path, source)
+        elif isinstance(spec, dict):
+            out[key] = _fill(value, spec, f"{path}.", source, kind)
+        else:
+            default = spec.default
+            if prefix == "robot." and key in ROBOT_DEFAULTS[kind]:
+                default = ROBOT_DEFAULTS[kind][key]
+            if prefix == "trajectory." and key in TRAJECTORY_DEFAULTS[kind]:
+                default = TRAJECTORY_DEFAULTS[kind][key]
+            if key not in tree:
+                value = copy.deepcopy(default)
+                out[key] = value
+                if value is None:
+                    continue
+                # defaults are trusted, but still pass the checks below
+            out[key] = _leaf(value, spec, path, source)
+    return out
+
+
+def _leaf(value: Any, spec: F, path: str, source: str) -> Any:
+    def bad(what: str) -> ScenarioError:
+        return ScenarioError(f"{source}: {path}: {what} (got {value!r})")
+
+    if value is None:
+        if spec.nullable:
+            return None
+        raise bad("is required")
+    kind = spec.kind
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("must be a number")
+        value = float(value)
+        if math.isnan(value) or (math.isinf(value) and spec.default != math.inf):
+            raise bad("must be a finite number")
+    elif kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("must be an integer")
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            raise bad("must be true or false")
+    elif kind == "str":
+        if not isinstance(value, str):
+            raise bad("must be a string")
+        if spec.choices and value not in spec.choices:
+            raise bad(f"must be one of {', '.join(spec.choices)}")
+    elif kind == "strs":
+        if not isinstance(value, list) or not all(isinstance(x, str) for x in value) or not value:
+            raise bad("must be a non-empty list of strings")
+    elif kind == "floats":
+        if not isinstance(value, list) or not value:
+            raise bad("must be a non-empty list of numbers")
+        for i, x in enumerate(value):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise ScenarioError(f"{source}: {path}[{i}]: must be a finite number (got {x!r})")
+        value = [float(x) for x in value]
+    elif kind == "gains":
+        value = _gains(value, path, source)
+    if spec.check is not None and kind != "gains":
+        problem = spec.check(value)
+        if problem:
+            raise bad(problem)
+    return value
+
+
+def _gains(value: Any, path: str, source: str) -> Any:
+    if isinstance(value, str):
+        if value not in GAIN_SETS:
+            raise ScenarioError(f"{source}: {path}: unknown gain set (got {value!r}; named sets: I, II, III)")
+        return value
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{source}: {path}: must be I, II, III or {{kv, kp, ki}} (got {value!r})")
+    unknown = sorted(set(value) - {"kv", "kp", "ki"})
+    if unknown:
+        raise ScenarioError(f"{source}: {path}.{unknown[0]}: unknown key (got {value[unknown[0]]!r})")
+    out = {}
+    for key in ("kv", "kp", "ki"):
+        v = value.get(key)
+        entries = v if isinstance(v, list) else [v]
+        for i, x in enumerate(entries):
+            sub = f"{path}.{key}" + (f"[{i}]" if isinstance(v, list) else "")
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise ScenarioError(f"{source}: {sub}: must be a finite number (got {x!r})")
+            if x <= 0:
+                raise ScenarioError(f"{source}: {sub}: gains must be > 0 (got {x!r})")
+        out[key] = [float(x) for x in entries] if isinstance(v, list) else float(v)
+    return out
+
+
+def _faults(value: Any, path: str, source: str) -> list[dict[str, Any]]:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ScenarioError(f"{source}: {path}: must be a list of faults (got {value!r})")
+    return [_fill(item, FAULT_SCHEMA, f"{path}[{i}].", source, "serial") for i, item in enumerate(value)]
+
+
+def _cross_checks(s: dict[str, Any], source: str) -> None:
+    robot, traj = s["robot"], s["trajectory"]
+    names = robot["joint_names"]
+    n = len(names)
+    if len(set(names)) != n:
+        raise ScenarioError(f"{source}: robot.joint_names: names must be unique (got {names!r})")
+    if robot["kind"] == "fivebar" and n != 4:
+        raise ScenarioError(f"{source}: robot.joint_names: the five-bar has 4 joints (got {names!r})")
+    for key in ("lengths_m", "izz_kgm2", "masses_kg", "com_fraction", "torque_limits_nm",
+                "viscous_friction_nms_per_rad", "coulomb_friction_nm"):
+        v = robot.get(key)
+        if v is not None and len(v) != n:
+            raise ScenarioError(f"{source}: robot.{key}: needs {n} values, one per joint (got {v!r})")
+    for i, j in enumerate(traj["joints"]):
+        if j not in names:
+            raise ScenarioError(f"{source}: trajectory.joints[{i}]: no such joint (got {j!r}; joints: {names})")
+    for key in ("start_deg", "end_deg"):
+        if len(traj[key]) != len(traj["joints"]):
+            raise ScenarioError(
+                f"{source}: trajectory.{key}: needs {len(traj['joints'])} values (got {traj[key]!r})"
+            )
+    gains = s["controller"]["gains"]
+    if isinstance(gains, dict):
+        for key in ("kv", "kp", "ki"):
+            if isinstance(gains[key], list) and len(gains[key]) != n:
+                raise ScenarioError(
+                    f"{source}: controller.gains.{key}: needs {n} values or one (got {gains[key]!r})"
+                )
+    duration = run_duration_s(s)
+    if s["run"]["duration_s"] is None:
+        s["run"]["duration_s"] = duration
+    seen = set()
+    for i, fault in enumerate(s["faults"]):
+        if fault["joint"] not in names:
+            raise ScenarioError(
+                f"{source}: faults[{i}].joint: no such joint (got {fault['joint']!r}; joints: {names})"
+            )
+        if fault["joint"] in seen:
+            raise ScenarioError(f"{source}: faults[{i}].joint: a second fault on one joint (got {fault['joint']!r})")
+        seen.add(fault["joint"])
+        t = fault["time_s"]
+        if not 0.0 < t < s["run"]["duration_s"]:
+            raise ScenarioError(
+                f"{source}: faults[{i}].time_s: must be inside the run (0, {s['run']['duration_s']}) s (got {t!r})"
+            )
+
+
+def run_duration_s(s: Mapping[str, Any]) -> float:
+    """The run's duration: as given, else the trajectory's, plus (failure_point) the time the recovery
+    delays the rest of the path: per failure, detection latency + emergency + recovery."""
+    given = s["run"]["duration_s"]
+    if given is not None:
+        return float(given)
+    duration = float(s["trajectory"]["duration_s"])
+    if s["recovery"]["strategy"] == "failure_point":
+        rec = s["recovery"]
+        delay = s["detection"]["latency_s"] + rec["emergency_s"] + rec["recovery_s"]
+        duration += delay * len(s.get("faults") or [])
+    return duration
+
+
+def dump_scenario(scenario: Mapping[str, Any], path: str | Path) -> None:
+    """Write the filled scenario as YAML (``scenario.yaml`` of a run)."""
+    Path(path).write_text(yaml.safe_dump(_plain(scenario), sort_keys=False))
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, Mapping):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v

@@ -1,0 +1,156 @@
+"""The simulator core: plant + actuators + faults + brake + sensors, one step per control period.
+
+``sample()`` is the measured state of the current step k (effort = actuator torque applied over the
+previous interval), ``truth()`` the actuators' ground truth, ``step(tau_cmd, mode)`` integrates
+[t_k, t_{k+1}) with the command of step k under the supervisor's mode of step k-1 (brake commands
+and required locks).
+
+NaN guard: a command that is not n finite numbers never reaches the plant. The simulator records
+an ``INVALID_COMMAND`` event and goes to a safe stop: every joint is braked to a standstill at once
+and held (an ideal holding brake; the arm is frozen from then on). ``safe_stop(reason)`` does the same
+for a lost peer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ft_msgs_py.codes import ActuatorHealth, Event
+from ft_msgs_py.layouts import SupervisorOutput
+from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_sim.actuators import ActuatorBank, ActuatorFault
+from ft_sim.brake import BrakeModel
+from ft_sim.robots import initial_joint_positions
+from ft_sim.sensors import SensorModel
+
+
+class SimulatorCore:
+    """One simulated robot. ``num_steps`` steps of ``dt_s`` make the run."""
+
+    def __init__(self, plant: Any, sensor_model: SensorModel, num_steps: int) -> None:
+        self.plant = plant
+        self.sensor = sensor_model.make()
+        self.n = plant.n
+        self.joint_names = list(plant.joint_names)
+        self.dt_s = plant.dt_s
+        self.num_steps = num_steps
+        self.step_index = 0
+        self.safe_stopped = False
+        self.safe_stop_reason = ""
+        self._events: list[dict[str, Any]] = []
+        self._plant_events_seen = 0
+        self._frozen_effort = np.zeros(self.n)
+
+    @property
+    def time_s(self) -> float:
+        return self.step_index * self.dt_s
+
+    def sample(self) -> JointSample:
+        q, qd = self.sensor.measure(self.plant.q, self.plant.qd)
+        effort = self._frozen_effort if self.safe_stopped else self.plant.applied_torque
+        return JointSample(self.step_index, self.time_s, q, qd, effort.copy())
+
+    def truth(self) -> FaultTruth:
+        return FaultTruth(self.step_index, self.plant.health().astype(int))
+
+    def ee_pose(self) -> np.ndarray:
+        """True end-effector pose (x, y, phi) in the world frame."""
+        return self.plant.tip_pose()
+
+    def pop_events(self) -> list[dict[str, Any]]:
+        new = self.plant.events[self._plant_events_seen:]
+        self._plant_events_seen = len(self.plant.events)
+        for step, what, joint in new:
+            self._events.append(self._event_dict(step, what.upper(), joint=self.joint_names[joint]))
+        out, self._events = self._events, []
+        return out
+
+    def _event_dict(self, step: int, event: str, **fields: Any) -> dict[str, Any]:
+        return {"step": step, "time_s": round(step * self.dt_s, 9), "event": event, "source": "simulator",
+                **fields}
+
+    def safe_stop(self, reason: str) -> None:
+        """Brake every joint to a standstill now and hold it (idempotent)."""
+        if self.safe_stopped:
+            return
+        self.safe_stopped = True
+        self.safe_stop_reason = reason
+        self._frozen_effort = np.zeros(self.n)
+        for j in range(self.n):
+            if not self.plant.locked[j]:
+                self.plant.force_lock(j) if hasattr(self.plant, "force_lock") else None
+        self._events.append(self._event_dict(self.step_index, Event.SAFE_STOP.name, reason=reason))
+
+    def step(self, tau_cmd: np.ndarray, mode: SupervisorOutput) -> None:
+        """Integrate [t_k, t_{k+1}) with command k under mode k-1."""
+        tau = np.asarray(tau_cmd, dtype=float)
+        if not self.safe_stopped and (tau.shape != (self.n,) or not np.all(np.isfinite(tau))):
+            self._events.append(self._event_dict(self.step_index, Event.INVALID_COMMAND.name,
+                                                 command=[repr(float(x)) for x in np.ravel(tau)[: self.n]]))
+            self.safe_stop(f"invalid torque command at step {self.step_index}: {np.ravel(tau).tolist()}")
+        if mode.safe_stop and not self.safe_stopped:
+            self.safe_stop(f"supervisor safe stop at step {mode.step}")
+        if self.safe_stopped:
+            self.step_index += 1
+            return
+        for j in np.flatnonzero(mode.lock & ~self.plant.locked):
+            speed = float(abs(self.plant.qd[j]))
+            self.plant.force_lock(int(j))
+            if speed > 0.0:
+                self._events.append(self._event_dict(self.step_index, "FORCED_LOCK",
+                                                     joint=self.joint_names[j], speed_rad_s=speed))
+        self.plant.step(tau, mode.brake)
+        self.step_index += 1
+
+    def locked_health(self) -> np.ndarray:
+        h = self.plant.health().astype(int)
+        h[self.plant.locked] = int(ActuatorHealth.LOCKED)
+        return h
+
+
+def faults_from_config(scenario: Mapping[str, Any]) -> list[ActuatorFault]:
+    names = scenario["robot"]["joint_names"]
+    return [
+        ActuatorFault(
+            joint=names.index(f["joint"]),
+            time_s=f["time_s"],
+            kind=f["kind"],
+            effectiveness=f["effectiveness"],
+            torque_limit_nm=f["torque_limit_nm"],
+        )
+        for f in scenario["faults"]
+    ]
+
+
+def build_simulator_core(scenario: Mapping[str, Any]) -> SimulatorCore:
+    """The simulator of a validated scenario (the TRUE robot: no model error)."""
+    robot, run = scenario["robot"], scenario["run"]
+    dt = run["dt_s"]
+    n = len(robot["joint_names"])
+    limits = robot.get("torque_limits_nm")
+    actuators = ActuatorBank(n, dt, faults_from_config(scenario),
+                             None if limits is None else np.asarray(limits, dtype=float))
+    brake = BrakeModel(**scenario["brake"])
+    viscous = robot.get("viscous_friction_nms_per_rad")
+    coulomb = robot.get("coulomb_friction_nm")
+    viscous = None if viscous is None else np.asarray(viscous, float)
+    coulomb = None if coulomb is None else np.asarray(coulomb, float)
+    q0 = initial_joint_positions(scenario)
+    qd0 = np.zeros(n)
+    if robot["kind"] == "serial":
+        from ft_sim.robots import serial_dynamics  # noqa: PLC0415
+        from ft_sim.serial_plant import SerialPlant  # noqa: PLC0415
+
+        plant = SerialPlant(serial_dynamics(robot), q0, qd0, dt, actuators, brake=brake,
+                            substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb)
+    else:
+        from ft_sim.fivebar_plant import FiveBarPlant  # noqa: PLC0415
+        from ft_sim.robots import build_manipulator  # noqa: PLC0415
+
+        plant = FiveBarPlant(build_manipulator(robot), q0, qd0, dt, actuators, brake=brake,
+                             substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb)
+    num_steps = int(round(run["duration_s"] / dt))
+    return SimulatorCore(plant, SensorModel(**scenario["sensors"]), num_steps)

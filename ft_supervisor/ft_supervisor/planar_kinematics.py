@@ -1,0 +1,291 @@
+"""Kinematics of planar serial chains of revolute joints, with and without locked joints.
+
+Frames and conventions: the chain lies in the world x-y plane; every link lies along its own +x axis.
+Joint angles are relative [rad]: joint i is measured from link i-1, the base joint from the base frame,
+which is at ``base_xy`` [m] rotated by ``base_angle`` [rad] from the world +x axis. The tip pose is
+(x [m], y [m], phi [rad]) of the end of the last link, with phi = base_angle + sum(q) NOT wrapped.
+Velocities are per second, accelerations per second squared.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+_REACH_TOL = 1e-10  # relative slack on the two-link reach before a pose counts as unreachable
+_POLISH_TOL = 1e-12  # pose residual [m, rad] where Newton polishing stops
+_ACCEPT_TOL = 1e-9  # residual above which ik reports failure
+
+
+class IKError(ValueError):
+    """Inverse kinematics has no (well-conditioned) solution."""
+
+
+def _wrap(a: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _rev_cumsum(a: np.ndarray) -> np.ndarray:
+    """Tail sums: out[j] = sum(a[j:])."""
+    return a[::-1].cumsum()[::-1]
+
+
+class PlanarChain:
+    """Planar serial chain of ``n`` revolute joints with link lengths ``lengths`` [m]."""
+
+    def __init__(
+        self, lengths: Sequence[float], base_xy: Sequence[float] = (0.0, 0.0), base_angle: float = 0.0
+    ) -> None:
+        lengths_arr = np.array(lengths, dtype=float, ndmin=1)
+        if lengths_arr.ndim != 1 or lengths_arr.size == 0:
+            raise ValueError(f"lengths must be a non-empty 1-D sequence, got {lengths!r}")
+        if not np.all(np.isfinite(lengths_arr)) or np.any(lengths_arr <= 0.0):
+            raise ValueError(f"lengths must be finite and > 0, got {lengths_arr}")
+        base = np.array(base_xy, dtype=float)
+        if base.shape != (2,) or not np.all(np.isfinite(base)):
+            raise ValueError(f"base_xy must be 2 finite numbers, got {base_xy!r}")
+        if not math.isfinite(float(base_angle)):
+            raise ValueError(f"base_angle must be finite, got {base_angle}")
+        self.lengths = lengths_arr
+        self.base_xy = base
+        self.base_angle = float(base_angle)
+        self.n = int(lengths_arr.size)
+
+    def _check(self, name: str, v: ArrayLike) -> np.ndarray:
+        arr = np.asarray(v, dtype=float)
+        if arr.shape != (self.n,):
+            raise ValueError(f"{name} must have shape ({self.n},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite, got {arr}")
+        return arr
+
+    def _link_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Absolute link angles phi_i and L_i cos(phi_i), L_i sin(phi_i)."""
+        phi = self.base_angle + np.cumsum(q)
+        return phi, self.lengths * np.cos(phi), self.lengths * np.sin(phi)
+
+    def fk(self, q: ArrayLike) -> np.ndarray:
+        """Tip pose (x, y, phi), shape (3,)."""
+        q = self._check("q", q)
+        phi, lc, ls = self._link_terms(q)
+        return np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
+
+    def joint_positions(self, q: ArrayLike) -> np.ndarray:
+        """World (x, y) of the base, of each further joint and of the tip, shape (n+1, 2)."""
+        q = self._check("q", q)
+        _, lc, ls = self._link_terms(q)
+        out = np.empty((self.n + 1, 2))
+        out[0] = self.base_xy
+        out[1:, 0] = self.base_xy[0] + np.cumsum(lc)
+        out[1:, 1] = self.base_xy[1] + np.cumsum(ls)
+        return out
+
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
+        """d(x, y, phi)/dq, shape (3, n)."""
+        q = self._check("q", q)
+        _, lc, ls = self._link_terms(q)
+        jac = np.ones((3, self.n))
+        jac[0] = -_rev_cumsum(ls)
+        jac[1] = _rev_cumsum(lc)
+        return jac
+
+    def jacobian_dot(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
+        """Time derivative of the Jacobian along joint velocity ``qd`` [rad/s], shape (3, n)."""
+        q = self._check("q", q)
+        qd = self._check("qd", qd)
+        _, lc, ls = self._link_terms(q)
+        w = np.cumsum(qd)  # absolute link angular velocities
+        jd = np.zeros((3, self.n))
+        jd[0] = -_rev_cumsum(lc * w)
+        jd[1] = -_rev_cumsum(ls * w)
+        return jd
+
+    def ee_derivatives(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip (pose, vel, acc): vel = J qd, acc = J qdd + Jdot qd, each shape (3,)."""
+        q = self._check("q", q)
+        qd = self._check("qd", qd)
+        qdd = self._check("qdd", qdd)
+        phi, lc, ls = self._link_terms(q)
+        w = np.cumsum(qd)
+        al = np.cumsum(qdd)
+        w2 = w * w
+        pose = np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
+        vel = np.array([-(ls @ w), lc @ w, w[-1]])
+        acc = np.array([-(lc @ w2) - ls @ al, -(ls @ w2) + lc @ al, al[-1]])
+        return pose, vel, acc
+
+
+class LockedChain:
+    """A ``PlanarChain`` with the joints in ``locked`` (0-based index -> angle [rad]) held fixed.
+
+    The free coordinates ``qf`` are the remaining joint angles in chain order (``free`` gives their
+    indices). With the merged rigid links, the tip is
+    p = b + sum_k R(Theta_k) S_k,  phi = phi_off + Theta_{nf-1},  Theta_k = qf_0 + ... + qf_k,
+    with a fixed base offset ``b`` and fixed segment vectors ``S_k`` (world frame at qf = 0).
+    """
+
+    def __init__(self, chain: PlanarChain, locked: Mapping[int, float]) -> None:
+        q_fixed = np.zeros(chain.n)
+        for i, angle in locked.items():
+            if not (isinstance(i, int | np.integer) and 0 <= i < chain.n):
+                raise ValueError(f"locked joint index {i!r} out of range 0..{chain.n - 1}")
+            if not math.isfinite(float(angle)):
+                raise ValueError(f"locked angle of joint {i} must be finite, got {angle}")
+            q_fixed[int(i)] = float(angle)
+        self.chain = chain
+        self.locked = {int(i): float(a) for i, a in locked.items()}
+        self.free = tuple(i for i in range(chain.n) if i not in self.locked)
+        self.nf = len(self.free)
+        if self.nf == 0:
+            raise ValueError("every joint is locked: no free coordinates")
+        self._free_idx = np.array(self.free)
+        self._q_fixed = q_fixed
+        # Segment decomposition: absolute angle of link i at qf = 0 is base_angle + sum of locked angles
+        # up to i; link i belongs to segment k = (number of free joints <= i) - 1 (k = -1: the base offset).
+        off = chain.base_angle + np.cumsum(q_fixed)
+        vec = chain.lengths[:, None] * np.column_stack([np.cos(off), np.sin(off)])
+        seg_of_link = np.cumsum(np.isin(np.arange(chain.n), self._free_idx)) - 1
+        self.base_offset = chain.base_xy + vec[seg_of_link < 0].sum(axis=0)
+        self.segments = np.array([vec[seg_of_link == k].sum(axis=0) for k in range(self.nf)])  # (nf, 2)
+        self.phi_offset = float(off[-1])  # phi = phi_offset + sum(qf)
+
+    def _check(self, name: str, v: ArrayLike) -> np.ndarray:
+        arr = np.asarray(v, dtype=float)
+        if arr.shape != (self.nf,):
+            raise ValueError(f"{name} must have shape ({self.nf},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite, got {arr}")
+        return arr
+
+    def full(self, qf: ArrayLike) -> np.ndarray:
+        """All n joint angles [rad]: the locked values with ``qf`` in the free slots."""
+        q = self._q_fixed.copy()
+        q[self._free_idx] = self._check("qf", qf)
+        return q
+
+    def _full_rate(self, qfd: ArrayLike) -> np.ndarray:
+        qd = np.zeros(self.chain.n)
+        qd[self._free_idx] = self._check("qfd", qfd)
+        return qd
+
+    def fk(self, qf: ArrayLike) -> np.ndarray:
+        """Tip pose (x, y, phi), shape (3,)."""
+        return self.chain.fk(self.full(qf))
+
+    def jacobian(self, qf: ArrayLike) -> np.ndarray:
+        """d(x, y, phi)/dqf, shape (3, nf)."""
+        return self.chain.jacobian(self.full(qf))[:, self._free_idx]
+
+    def jacobian_dot(self, qf: ArrayLike, qfd: ArrayLike) -> np.ndarray:
+        """Time derivative of ``jacobian`` along ``qfd`` [rad/s], shape (3, nf)."""
+        return self.chain.jacobian_dot(self.full(qf), self._full_rate(qfd))[:, self._free_idx]
+
+    def ik(self, pose: ArrayLike, qf_guess: ArrayLike) -> np.ndarray:
+        """Free joint angles reaching ``pose`` = (x, y, phi); needs exactly 3 free joints.
+
+        Closed form (wrist point, then the two-link part, both elbow branches); the branch nearest to
+        ``qf_guess`` is taken and every angle is shifted by 2 pi multiples to lie within pi of the guess,
+        then up to 3 Newton steps polish the pose. phi is therefore matched modulo 2 pi.
+        Raises ``IKError`` when the pose is out of reach or a merged segment has zero length.
+        """
+        if self.nf != 3:
+            raise ValueError(f"ik needs exactly 3 free joints, this chain has {self.nf} (free={self.free})")
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"pose must be 3 finite numbers (x, y, phi), got {pose}")
+        guess = self._check("qf_guess", qf_guess)
+        seg_len = np.hypot(self.segments[:, 0], self.segments[:, 1])
+        alpha = np.arctan2(self.segments[:, 1], self.segments[:, 0])
+        l0, l1 = float(seg_len[0]), float(seg_len[1])
+        scale = float(self.chain.lengths.sum())
+        if min(l0, l1) <= 1e-12 * scale:
+            raise IKError(f"merged segment length is zero ({seg_len[:2]}) for locked={self.locked}: "
+                          "the position does not depend on one free joint")
+        theta2 = pose[2] - self.phi_offset
+        c2, s2 = math.cos(theta2), math.sin(theta2)
+        seg2 = self.segments[2]
+        wrist = pose[:2] - np.array([c2 * seg2[0] - s2 * seg2[1], s2 * seg2[0] + c2 * seg2[1]])
+        d = wrist - self.base_offset
+        r = math.hypot(d[0], d[1])
+        r_max, r_min = l0 + l1, abs(l0 - l1)
+        cos_g = (r * r - l0 * l0 - l1 * l1) / (2.0 * l0 * l1)
+        if abs(cos_g) > 1.0:
+            if r > r_max * (1.0 + _REACH_TOL):
+                raise IKError(f"pose {pose} out of reach: wrist point is {r - r_max:.6g} m beyond the outer "
+                              f"reach {r_max:.6g} m (distance {r:.6g} m from the base offset)")
+            if r < r_min * (1.0 - _REACH_TOL) - _REACH_TOL * scale:
+                raise IKError(f"pose {pose} out of reach: wrist point is {r_min - r:.6g} m inside the inner "
+                              f"reach {r_min:.6g} m (distance {r:.6g} m from the base offset)")
+            cos_g = max(-1.0, min(1.0, cos_g))
+        gamma = math.acos(cos_g)
+        base_dir = math.atan2(d[1], d[0])
+        best, best_dist = None, math.inf
+        for g in (gamma, -gamma):
+            beta0 = base_dir - math.atan2(l1 * math.sin(g), l0 + l1 * math.cos(g))
+            th0 = beta0 - alpha[0]
+            th1 = beta0 + g - alpha[1]
+            cand = np.array([th0, th1 - th0, theta2 - th1])
+            cand = guess + _wrap(cand - guess)
+            dist = float(np.linalg.norm(cand - guess))
+            if dist < best_dist:
+                best, best_dist = cand, dist
+        assert best is not None
+        return self._polish(pose, best)
+
+    def _residual(self, pose: np.ndarray, qf: np.ndarray) -> np.ndarray:
+        err = pose - self.fk(qf)
+        err[2] = float(_wrap(err[2]))
+        return err
+
+    def _polish(self, pose: np.ndarray, qf: np.ndarray) -> np.ndarray:
+        err = self._residual(pose, qf)
+        norm = float(np.abs(err).max())
+        for _ in range(3):
+            if norm <= _POLISH_TOL:
+                break
+            try:
+                step = np.linalg.solve(self.jacobian(qf), err)
+            except np.linalg.LinAlgError:
+                break
+            trial = qf + step
+            trial_err = self._residual(pose, trial)
+            trial_norm = float(np.abs(trial_err).max())
+            if not trial_norm < norm:
+                break
+            qf, err, norm = trial, trial_err, trial_norm
+        if norm > _ACCEPT_TOL * max(1.0, float(self.chain.lengths.sum())):
+            raise IKError(f"ik did not converge for pose {pose}: residual {norm:.3g}")
+        return qf
+
+    def ik_derivatives(
+        self,
+        pose: ArrayLike,
+        vel: ArrayLike,
+        acc: ArrayLike,
+        qf_guess: ArrayLike,
+        max_condition: float = 1e8,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(qf, qfd, qfdd) for tip (pose, vel, acc): qfd = J^-1 vel, qfdd = J^-1 (acc - Jdot qfd).
+
+        Raises ``IKError`` when cond(J) exceeds ``max_condition`` (near a singularity).
+        """
+        vel = np.asarray(vel, dtype=float)
+        acc = np.asarray(acc, dtype=float)
+        for name, v in (("vel", vel), ("acc", acc)):
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be 3 finite numbers, got {v}")
+        qf = self.ik(pose, qf_guess)
+        jac = self.jacobian(qf)
+        cond = float(np.linalg.cond(jac))
+        if not cond <= max_condition:
+            raise IKError(f"Jacobian near singular at qf={qf}: condition number {cond:.3g} "
+                          f"> max_condition {max_condition:.3g}")
+        qfd = np.linalg.solve(jac, vel)
+        qfdd = np.linalg.solve(jac, acc - self.jacobian_dot(qf, qfd) @ qfd)
+        return qf, qfd, qfdd

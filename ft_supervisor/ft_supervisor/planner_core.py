@@ -1,0 +1,115 @@
+"""The trajectory planner: nominal 4-5-6 motion, emergency hold, recovery polynomial, path tracking.
+
+``desired(step, sample, mode)`` gives the desired joint state of ``step`` from the sample of step - 1
+and the supervisor's mode of step - 2 (docs/ARCHITECTURE.md). Per phase of the latest failure
+(steps k_d detected, k_e emergency end, k_r recovery end, all known from the mode):
+
+- no failure known: the nominal 4-5-6 joint motion (the original path, path time tau = t);
+- k_d < step < k_e (stage II): hold the controlled joints where they were, zero velocity;
+- k_e <= step < k_r (stage III): a polynomial in the controlled joint space from the state measured
+  one step before k_e (position extrapolated one step, velocity as measured, acceleration 0) to the
+  joint state that puts the end effector on the path at the mode's target path time, with the path's
+  velocity and acceleration there. Form: p0 + v0 x + a0 x^2/2 + c4 x^4 + c5 x^5 + c6 x^6 (x = (t - t0)/T),
+  the paper's eq. 8 with its start matched; it is the 4-5-6 polynomial when the end derivatives vanish;
+- step >= k_r: inverse kinematics of the disabled robot along the original path at tau = t - offset,
+  velocities and accelerations through the Jacobian (``PlannerKinematics.track``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ft_msgs_py.layouts import DesiredState, SupervisorOutput
+from ft_msgs_py.samples import JointSample
+from ft_supervisor.planner_kinematics import PlannerKinematics, build_planner_kinematics
+from ft_supervisor.trajectories import QuinticSegment
+
+
+class PlannerCore:
+    """One planner per run. ``path(tau)`` is the original end-effector path (also used by reports)."""
+
+    def __init__(self, kinematics: PlannerKinematics, dt_s: float) -> None:
+        self.kin = kinematics
+        self.n = kinematics.n
+        self.dt_s = dt_s
+        self._hold_for = -1
+        self._hold = np.zeros(self.n)
+        self._poly_for = -1
+        self._poly: QuinticSegment | None = None
+        self._poly_idx: list[int] = []
+        self._poly_locked: dict[int, float] = {}
+        self._last = kinematics.nominal(0.0)[0]
+
+    def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
+        return self.kin.path(tau)
+
+    def desired(self, step: int, sample: JointSample, mode: SupervisorOutput) -> DesiredState:
+        t = step * self.dt_s
+        controlled = mode.active.copy()
+        idx = [int(i) for i in np.flatnonzero(controlled)]
+        locked = self.kin.locked_angles(mode, sample.position)
+        zeros = np.zeros(self.n)
+        if mode.safe_stop:
+            q = sample.position.copy()
+            return self._out(step, q, zeros, zeros, controlled, float("nan"))
+        if mode.detected_step < 0:
+            tau = t - mode.path_time_offset_s
+            q, qd, qdd = self.kin.nominal(tau)
+            self._last = q
+            return self._out(step, q, qd, qdd, controlled, tau)
+        k_d, k_e, k_r = mode.detected_step, mode.emergency_end_step, mode.recovery_end_step
+        if step < k_e:
+            if self._hold_for != k_d:
+                self._hold = sample.position.copy()
+                self._hold_for = k_d
+            q = self._hold.copy()
+            for j, a in locked.items():
+                q[j] = a
+            return self._out(step, q, zeros, zeros, controlled, mode.target_path_time_s)
+        if step < k_r:
+            if self._poly_for != k_d:
+                self._plan_recovery(sample, mode, idx, locked)
+            p, v, a = self._poly.evaluate(t)
+            q = sample.position.copy()
+            qd, qdd = zeros.copy(), zeros.copy()
+            q[self._poly_idx], qd[self._poly_idx], qdd[self._poly_idx] = p, v, a
+            for j, ang in locked.items():
+                q[j] = ang
+            self._last = q
+            return self._out(step, q, qd, qdd, controlled, mode.target_path_time_s)
+        tau = t - mode.path_time_offset_s
+        pose, vel, acc = self.kin.path(tau)
+        q, qd, qdd = self.kin.track(pose, vel, acc, idx, locked, self._last)
+        self._last = q
+        return self._out(step, q, qd, qdd, controlled, tau)
+
+    def _plan_recovery(self, sample: JointSample, mode: SupervisorOutput, idx: list[int],
+                       locked: dict[int, float]) -> None:
+        dt = self.dt_s
+        t0 = mode.emergency_end_step * dt
+        duration = (mode.recovery_end_step - mode.emergency_end_step) * dt
+        pose, vel, acc = self.kin.path(mode.target_path_time_s)
+        q1, qd1, qdd1 = self.kin.track(pose, vel, acc, idx, locked, sample.position)
+        q0 = sample.position[idx] + sample.velocity[idx] * dt
+        self._poly = QuinticSegment(
+            t0, duration, q0, sample.velocity[idx], np.zeros(len(idx)), q1[idx], qd1[idx], qdd1[idx]
+        )
+        self._poly_idx = idx
+        self._poly_for = mode.detected_step
+
+    def _out(self, step: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, controlled: np.ndarray,
+             tau: float) -> DesiredState:
+        if np.isfinite(tau):
+            pose, vel, acc = self.kin.path(tau)
+        else:
+            pose = vel = acc = np.full(3, np.nan)
+        return DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)
+
+
+def build_planner_core(scenario: Mapping[str, Any]) -> PlannerCore:
+    """The planner of a validated scenario."""
+    return PlannerCore(build_planner_kinematics(scenario), scenario["run"]["dt_s"])

@@ -1,0 +1,90 @@
+"""What the planner needs of a robot's kinematics: the nominal joint motion, the original end-effector
+path, and joint references that follow that path with the robot as it is now (locked joints, active set).
+
+Poses are (x [m], y [m], phi [rad]) in the world frame; the five-bar has no phi (0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from ft_msgs_py.layouts import SupervisorOutput
+from ft_sim.robots import nominal_endpoints
+from ft_supervisor.planar_kinematics import LockedChain, PlanarChain
+from ft_supervisor.trajectories import Poly456Trajectory
+
+
+class PlannerKinematics(Protocol):
+    n: int
+
+    def nominal(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]: ...
+
+    def track(self, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, controlled: Sequence[int],
+              locked: Mapping[int, float], q_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class SerialPlannerKinematics:
+    """The planar serial arm: nominal 4-5-6 motion of every joint; after a failure the arm with its
+    failed joints locked (``LockedChain``) follows the path by closed-form inverse kinematics."""
+
+    def __init__(self, chain: PlanarChain, nominal: Poly456Trajectory, duration_s: float) -> None:
+        self.chain = chain
+        self.n = chain.n
+        self._nominal = nominal
+        self.duration_s = duration_s
+        self._locked_key: tuple | None = None
+        self._locked_chain: LockedChain | None = None
+
+    def nominal(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self._nominal.evaluate(tau)
+
+    def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, qd, qdd = self._nominal.evaluate(tau)
+        return self.chain.ee_derivatives(q, qd, qdd)
+
+    def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
+        return {int(j): float(q[j]) for j in np.flatnonzero(mode.failed)}
+
+    def _chain_for(self, locked: Mapping[int, float]) -> LockedChain:
+        key = tuple(sorted(locked.items()))
+        if key != self._locked_key:
+            self._locked_chain = LockedChain(self.chain, dict(locked))
+            self._locked_key = key
+        return self._locked_chain
+
+    def track(self, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, controlled: Sequence[int],
+              locked: Mapping[int, float], q_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if not locked:
+            raise ValueError("serial robot: path tracking by inverse kinematics needs a locked joint "
+                             "(the healthy 4R is redundant)")
+        lc = self._chain_for(locked)
+        free = list(lc.free)
+        qf, qfd, qfdd = lc.ik_derivatives(pose, vel, acc, q_guess[free])
+        q = lc.full(qf)
+        qd = np.zeros(self.n)
+        qdd = np.zeros(self.n)
+        qd[free], qdd[free] = qfd, qfdd
+        return q, qd, qdd
+
+
+def build_planner_kinematics(scenario: Mapping[str, Any]) -> PlannerKinematics:
+    robot, traj = scenario["robot"], scenario["trajectory"]
+    if robot["kind"] == "serial":
+        s_active, e_active, idx = nominal_endpoints(scenario)
+        start = np.zeros(len(robot["joint_names"]))
+        end = np.zeros(len(robot["joint_names"]))
+        start[idx], end[idx] = s_active, e_active
+        nominal = Poly456Trajectory(start, end, traj["duration_s"])
+        return SerialPlannerKinematics(PlanarChain(robot["lengths_m"]), nominal, traj["duration_s"])
+    if robot["kind"] == "fivebar":
+        from ft_supervisor.fivebar_planning import FiveBarPlannerKinematics  # noqa: PLC0415
+
+        return FiveBarPlannerKinematics.from_scenario(scenario)
+    raise ValueError(f"robot.kind: unknown robot kind {robot['kind']!r}")

@@ -1,0 +1,233 @@
+"""The recovery state machine of the paper's Fig. 3, for one failure after another.
+
+normal -> (failure, stage I drift: not yet known) -> detected: stage II emergency for
+``recovery.emergency_s`` -> stage III recovery polynomial for ``recovery.recovery_s`` -> degraded
+tracking of the original end-effector path. Each detection starts this cycle again.
+
+Emergency functions: serial robot: brake the failed joint; it is held locked from the end of stage II
+(the simulator forces the lock if the brake has not stopped it) and the controller uses the reduced
+robot. Five-bar: the failed actuator's weight in W becomes 0 (its torque exactly 0); if it was in the
+active (independent) set, the active set switches to a set without failed joints, the best
+conditioned one that keeps the surviving active joints; a switch into a set whose condition number
+exceeds ``recovery.min_active_set_condition`` is refused and the robot is brought to a safe stop.
+
+Path time after recovery (what point of the original path the robot follows at time t):
+``failure_point`` (A -> B -> A'): the recovery ends at the failure point, so the rest of the path is
+delayed by t_recovery_end - t_failure: path time tau = t - offset with offset += that delay.
+``rejoin`` (A -> B -> C): the recovery ends at the path point of time t_recovery_end + rejoin_lead_s
+(on the original clock), offset = t_recovery_end - tau_C.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from itertools import combinations
+from typing import Any
+
+import numpy as np
+
+from ft_msgs_py.codes import ActuatorHealth, Event, Stage, Strategy
+from ft_msgs_py.layouts import SupervisorOutput
+from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_supervisor.detection import Detection, FailureDetector, LatencyDetector
+
+PARTIAL_WEIGHT = 0.5  # weight in W of an actuator detected as partly failed (five-bar)
+
+
+class SupervisorCore:
+    """Call ``update`` once per step with sample k, truth k and the command of step k-1."""
+
+    def __init__(
+        self,
+        joint_names: list[str],
+        dt_s: float,
+        detector: FailureDetector,
+        strategy: Strategy,
+        emergency_steps: int,
+        recovery_steps: int,
+        rejoin_lead_s: float,
+        kind: str,
+        initial_active: np.ndarray,
+        model: Any = None,
+        min_condition: float = 1e6,
+        trajectory_end_s: float = 10.0,
+    ) -> None:
+        self.joint_names = list(joint_names)
+        self.n = len(joint_names)
+        self.dt_s = dt_s
+        self.detector = detector
+        self.emergency_steps = emergency_steps
+        self.recovery_steps = recovery_steps
+        self.rejoin_lead_s = rejoin_lead_s
+        self.kind = kind
+        self.model = model
+        self.min_condition = min_condition
+        self.trajectory_end_s = trajectory_end_s
+        self.mode = SupervisorOutput.initial(self.n, strategy, initial_active)
+        self._initial = SupervisorOutput.initial(self.n, strategy, initial_active)
+        self._events: list[dict[str, Any]] = []
+        self.detections: list[Detection] = []
+
+    def initial_mode(self) -> SupervisorOutput:
+        """The mode in force before the first update (step -1)."""
+        return self._initial
+
+    def pop_events(self) -> list[dict[str, Any]]:
+        out, self._events = self._events, []
+        return out
+
+    def _event(self, step: int, event: Event, **fields: Any) -> None:
+        self._events.append({"step": step, "time_s": round(step * self.dt_s, 9), "event": event.name, **fields})
+
+    def update(self, sample: JointSample, truth: FaultTruth, tau_prev: np.ndarray) -> SupervisorOutput:
+        """The decision of step ``sample.step``."""
+        k = sample.step
+        prev = self.mode
+        m = SupervisorOutput(
+            step=k,
+            stage=prev.stage,
+            strategy=prev.strategy,
+            failed=prev.failed.copy(),
+            brake=prev.brake.copy(),
+            lock=prev.lock.copy(),
+            active=prev.active.copy(),
+            weights=prev.weights.copy(),
+            failure_count=prev.failure_count,
+            failure_step=prev.failure_step,
+            detected_step=prev.detected_step,
+            emergency_end_step=prev.emergency_end_step,
+            recovery_end_step=prev.recovery_end_step,
+            target_path_time_s=prev.target_path_time_s,
+            path_time_offset_s=prev.path_time_offset_s,
+            safe_stop=prev.safe_stop,
+        )
+        if not m.safe_stop:
+            for det in self.detector.update(sample, truth, tau_prev):
+                self.detections.append(det)
+                self._on_detection(m, det, sample)
+            self._advance_stage(m, k)
+        self.mode = m
+        return m
+
+    # --- detection -> emergency ---------------------------------------------------------------
+    def _on_detection(self, m: SupervisorOutput, det: Detection, sample: JointSample) -> None:
+        k, j = det.detected_step, det.joint
+        name = self.joint_names[j]
+        self._event(k, Event.FAILURE_DETECTED, joint=name, kind=det.kind,
+                    failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9))
+        if det.kind == "partial":
+            if self.kind == "fivebar":
+                m.weights[j] = min(m.weights[j], PARTIAL_WEIGHT)
+            return
+        m.failed[j] = True
+        m.weights[j] = 0.0
+        m.failure_count += 1
+        m.failure_step = det.failure_step
+        m.detected_step = k
+        m.emergency_end_step = k + self.emergency_steps
+        m.recovery_end_step = m.emergency_end_step + self.recovery_steps
+        t_f = det.failure_step * self.dt_s
+        t_r = m.recovery_end_step * self.dt_s
+        offset_prev = m.path_time_offset_s
+        if m.strategy == Strategy.FAILURE_POINT:
+            tau_target = min(t_f - offset_prev, self.trajectory_end_s)
+        else:
+            tau_target = min(t_r + self.rejoin_lead_s - offset_prev, self.trajectory_end_s)
+        m.target_path_time_s = tau_target
+        m.path_time_offset_s = t_r - tau_target
+        if self.kind == "serial":
+            m.brake[j] = True
+            m.active[j] = False
+            self._event(k, Event.BRAKE_ENGAGED, joint=name)
+        elif m.active[j]:
+            self._switch_active_set(m, sample, k, j)
+        m.stage = Stage.EMERGENCY
+
+    def _switch_active_set(self, m: SupervisorOutput, sample: JointSample, k: int, failed_joint: int) -> None:
+        q = sample.position
+        keep = [i for i in np.flatnonzero(m.active) if i != failed_joint]
+        healthy = [i for i in range(self.n) if not m.failed[i]]
+        n_active = int(m.active.sum())
+        candidates = []
+        for combo in combinations(healthy, n_active):
+            if all(i in combo for i in keep):
+                candidates.append((self.model.active_set_condition(q, combo), combo))
+        if not candidates:
+            candidates = [(self.model.active_set_condition(q, c), c) for c in combinations(healthy, n_active)]
+        candidates.sort()
+        if not candidates or not np.isfinite(candidates[0][0]) or candidates[0][0] > self.min_condition:
+            best = candidates[0] if candidates else (float("inf"), ())
+            names = [self.joint_names[i] for i in best[1]]
+            reason = (
+                f"no active set without failed joints is well conditioned: best {names} has condition "
+                f"{best[0]:.3g} > {self.min_condition:.3g}; switch refused"
+            )
+            self._safe_stop(m, k, reason)
+            return
+        cond, combo = candidates[0]
+        old = [self.joint_names[i] for i in np.flatnonzero(m.active)]
+        m.active[:] = False
+        m.active[list(combo)] = True
+        self._event(k, Event.ACTIVE_SET_SWITCHED, old=old, new=[self.joint_names[i] for i in combo],
+                    condition=round(float(cond), 6))
+
+    def _safe_stop(self, m: SupervisorOutput, k: int, reason: str) -> None:
+        m.safe_stop = True
+        m.stage = Stage.SAFE_STOP
+        m.brake[:] = True
+        self._event(k, Event.SAFE_STOP, reason=reason)
+
+    # --- stage timeline -------------------------------------------------------------------------
+    def _advance_stage(self, m: SupervisorOutput, k: int) -> None:
+        if m.detected_step < 0:
+            return
+        if k == m.emergency_end_step:
+            self._event(k, Event.EMERGENCY_END)
+            if self.kind == "serial":
+                for j in np.flatnonzero(m.brake & ~m.lock):
+                    m.lock[j] = True
+                    self._event(k, Event.JOINT_LOCKED, joint=self.joint_names[j])
+            self._event(k, Event.RECOVERY_START, target_path_time_s=round(m.target_path_time_s, 9))
+            m.stage = Stage.RECOVERY
+        elif k == m.recovery_end_step:
+            self._event(k, Event.RECOVERY_END, path_time_offset_s=round(m.path_time_offset_s, 9))
+            m.stage = Stage.DEGRADED
+
+
+def health_from_mode(mode: SupervisorOutput, truth_locked: np.ndarray | None = None) -> np.ndarray:
+    """The supervisor's view of each actuator (for /diagnostics)."""
+    h = np.full(mode.failed.shape[0], int(ActuatorHealth.HEALTHY))
+    h[mode.weights < 1.0] = int(ActuatorHealth.PARTIAL)
+    h[mode.failed] = int(ActuatorHealth.FAILED)
+    h[mode.lock] = int(ActuatorHealth.LOCKED)
+    return h
+
+
+def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
+    """The supervisor of a validated scenario."""
+    robot = scenario["robot"]
+    names = robot["joint_names"]
+    dt = scenario["run"]["dt_s"]
+    rec = scenario["recovery"]
+    det = scenario["detection"]
+    detector = LatencyDetector(len(names), int(round(det["latency_s"] / dt)))
+    active = np.array([j in scenario["trajectory"]["joints"] for j in names])
+    model = None
+    if robot["kind"] == "fivebar":
+        from ft_sim.robots import build_manipulator  # noqa: PLC0415
+
+        model = build_manipulator(robot)
+    return SupervisorCore(
+        names,
+        dt,
+        detector,
+        Strategy.from_name(rec["strategy"]),
+        int(round(rec["emergency_s"] / dt)),
+        int(round(rec["recovery_s"] / dt)),
+        rec["rejoin_lead_s"],
+        robot["kind"],
+        active,
+        model=model,
+        min_condition=rec["min_active_set_condition"],
+        trajectory_end_s=scenario["trajectory"]["duration_s"],
+    )
