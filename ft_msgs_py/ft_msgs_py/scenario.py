@@ -46,7 +46,7 @@ ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
         "izz_kgm2": [0.25, 0.1, 0.25, 0.1],
         "masses_kg": None,
         "com_fraction": [0.5, 0.5, 0.5, 0.5],
-        "base_separation_m": 0.6,
+        "base_separation_m": 0.5,
         "leg2_elbow": 1,
     },
 }

@@ -42,6 +42,7 @@ class PlannerCore:
         self._poly_idx: list[int] = []
         self._poly_locked: dict[int, float] = {}
         self._last = kinematics.nominal(0.0)[0]
+        self.problem = ""  # why the planner could not follow the path (empty while it can)
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
@@ -72,7 +73,12 @@ class PlannerCore:
             return self._out(step, q, zeros, zeros, controlled, mode.target_path_time_s)
         if step < k_r:
             if self._poly_for != k_d:
-                self._plan_recovery(sample, mode, idx, locked)
+                try:
+                    self._plan_recovery(sample, mode, idx, locked)
+                except ValueError as exc:  # target unreachable: hold (the supervisor stops the robot)
+                    return self._hold_reference(step, sample, controlled, locked, k_d, str(exc))
+            if self._poly is None:
+                return self._hold_reference(step, sample, controlled, locked, k_d, self.problem)
             p, v, a = self._poly.evaluate(t)
             q = sample.position.copy()
             qd, qdd = zeros.copy(), zeros.copy()
@@ -83,9 +89,25 @@ class PlannerCore:
             return self._out(step, q, qd, qdd, controlled, mode.target_path_time_s)
         tau = t - mode.path_time_offset_s
         pose, vel, acc = self.kin.path(tau)
-        q, qd, qdd = self.kin.track(pose, vel, acc, idx, locked, self._last)
+        try:
+            q, qd, qdd = self.kin.track(pose, vel, acc, idx, locked, self._last)
+        except ValueError as exc:
+            return self._hold_reference(step, sample, controlled, locked, k_d, str(exc))
         self._last = q
         return self._out(step, q, qd, qdd, controlled, tau)
+
+    def _hold_reference(self, step: int, sample: JointSample, controlled: np.ndarray,
+                        locked: dict[int, float], k_d: int, problem: str) -> DesiredState:
+        """No reference can follow the path: hold the last reference still (path time NaN)."""
+        if not self.problem:
+            self.problem = problem
+        self._poly = None
+        self._poly_for = k_d
+        zeros = np.zeros(self.n)
+        q = self._last.copy()
+        for j, a in locked.items():
+            q[j] = a
+        return self._out(step, q, zeros, zeros, controlled, float("nan"))
 
     def _plan_recovery(self, sample: JointSample, mode: SupervisorOutput, idx: list[int],
                        locked: dict[int, float]) -> None:

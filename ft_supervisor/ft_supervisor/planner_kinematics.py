@@ -30,6 +30,25 @@ class PlannerKinematics(Protocol):
               locked: Mapping[int, float], q_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
+PATH_CHECK_PERIOD_S = 0.01
+
+
+def check_path(kin: PlannerKinematics, tau_from: float, tau_to: float, controlled: Sequence[int],
+               locked: Mapping[int, float], q_guess: np.ndarray) -> str | None:
+    """Whether the robot as it is now (locked joints, controlled set) can follow the original path from
+    path time ``tau_from`` to ``tau_to`` [s], checked every 10 ms by the same inverse kinematics the planner
+    uses; None if it can, else what stops it."""
+    q = np.asarray(q_guess, dtype=float)
+    count = max(1, int(np.ceil((tau_to - tau_from) / PATH_CHECK_PERIOD_S)))
+    for tau in np.linspace(tau_from, tau_to, count + 1):
+        pose, vel, acc = kin.path(float(tau))
+        try:
+            q, _, _ = kin.track(pose, vel, acc, controlled, locked, q)
+        except ValueError as exc:  # IKError is a ValueError
+            return f"path point at path time {tau:.3f} s unreachable for the reconfigured robot: {exc}"
+    return None
+
+
 class SerialPlannerKinematics:
     """The planar serial arm: nominal 4-5-6 motion of every joint; after a failure the arm with its
     failed joints locked (``LockedChain``) follows the path by closed-form inverse kinematics."""

@@ -30,6 +30,7 @@ from ft_msgs_py.codes import ActuatorHealth, Event, Stage, Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_supervisor.detection import Detection, FailureDetector, LatencyDetector
+from ft_supervisor.planner_kinematics import build_planner_kinematics
 
 PARTIAL_WEIGHT = 0.5  # weight in W of an actuator detected as partly failed (five-bar)
 
@@ -51,6 +52,7 @@ class SupervisorCore:
         model: Any = None,
         min_condition: float = 1e6,
         trajectory_end_s: float = 10.0,
+        kinematics: Any = None,
     ) -> None:
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
@@ -63,14 +65,24 @@ class SupervisorCore:
         self.model = model
         self.min_condition = min_condition
         self.trajectory_end_s = trajectory_end_s
+        self.kinematics = kinematics
         self.mode = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._initial = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._events: list[dict[str, Any]] = []
         self.detections: list[Detection] = []
+        self._diag_key: tuple | None = None
 
     def initial_mode(self) -> SupervisorOutput:
         """The mode in force before the first update (step -1)."""
         return self._initial
+
+    def diagnostics_due(self, mode: SupervisorOutput, period_steps: int) -> bool:
+        """Whether /diagnostics goes out at this mode's step: every ``period_steps`` and whenever the
+        stage or an actuator's health changes."""
+        key = (int(mode.stage), tuple(health_from_mode(mode)))
+        due = key != self._diag_key or mode.step % period_steps == 0
+        self._diag_key = key
+        return due
 
     def pop_events(self) -> list[dict[str, Any]]:
         out, self._events = self._events, []
@@ -105,7 +117,7 @@ class SupervisorCore:
             for det in self.detector.update(sample, truth, tau_prev):
                 self.detections.append(det)
                 self._on_detection(m, det, sample)
-            self._advance_stage(m, k)
+            self._advance_stage(m, k, sample)
         self.mode = m
         return m
 
@@ -178,7 +190,7 @@ class SupervisorCore:
         self._event(k, Event.SAFE_STOP, reason=reason)
 
     # --- stage timeline -------------------------------------------------------------------------
-    def _advance_stage(self, m: SupervisorOutput, k: int) -> None:
+    def _advance_stage(self, m: SupervisorOutput, k: int, sample: JointSample) -> None:
         if m.detected_step < 0:
             return
         if k == m.emergency_end_step:
@@ -187,11 +199,27 @@ class SupervisorCore:
                 for j in np.flatnonzero(m.brake & ~m.lock):
                     m.lock[j] = True
                     self._event(k, Event.JOINT_LOCKED, joint=self.joint_names[j])
+            problem = self._check_remaining_path(m, sample)
+            if problem:
+                self._safe_stop(m, k, f"recovery impossible: {problem}")
+                return
             self._event(k, Event.RECOVERY_START, target_path_time_s=round(m.target_path_time_s, 9))
             m.stage = Stage.RECOVERY
         elif k == m.recovery_end_step:
             self._event(k, Event.RECOVERY_END, path_time_offset_s=round(m.path_time_offset_s, 9))
             m.stage = Stage.DEGRADED
+
+
+    def _check_remaining_path(self, m: SupervisorOutput, sample: JointSample) -> str | None:
+        """Can the reconfigured robot reach the recovery target and follow the rest of the path?"""
+        if self.kinematics is None:
+            return None
+        from ft_supervisor.planner_kinematics import check_path  # noqa: PLC0415
+
+        locked = self.kinematics.locked_angles(m, sample.position)
+        controlled = [int(i) for i in np.flatnonzero(m.active)]
+        return check_path(self.kinematics, m.target_path_time_s, self.trajectory_end_s, controlled, locked,
+                          sample.position)
 
 
 def health_from_mode(mode: SupervisorOutput, truth_locked: np.ndarray | None = None) -> np.ndarray:
@@ -230,4 +258,5 @@ def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
         model=model,
         min_condition=rec["min_active_set_condition"],
         trajectory_end_s=scenario["trajectory"]["duration_s"],
+        kinematics=build_planner_kinematics(scenario),
     )

@@ -1,0 +1,175 @@
+"""``ft``: the project's command line (run scenarios, the paper's table, logs, the live graph).
+
+Exit codes: 0 done; 1 the run failed (peer lost, safe stop by the simulator); 2 bad input (scenario,
+arguments, log), with one line on stderr naming the file, field and value; 130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ft_msgs_py.scenario import ScenarioError, dump_scenario, load_scenario, shipped_scenarios
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a scenario (or 'paper': every paper scenario and the claims table)",
+        description="Run SCENARIO (a shipped name or a YAML path) and write run.mcap, scenario.yaml, "
+        "summary.json and figures/ into --out. 'ft run paper' runs the paper's scenarios and writes "
+        "paper_report.md. Shipped: " + ", ".join(shipped_scenarios()),
+    )
+    p.add_argument("scenario", help="shipped scenario name, path to a scenario YAML, or 'paper'")
+    p.add_argument("--runner", choices=("direct", "graph"), default="direct",
+                   help="direct: all cores in one loop (default); graph: the ROS 2 node graph")
+    p.add_argument("--out", default=None, help="output directory (default runs/<scenario>)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a scenario field, e.g. --set faults.0.time_s=5.0 (repeatable)")
+    p.add_argument("--domain-id", type=int, default=None, help="graph runner: ROS_DOMAIN_ID (default: a free one)")
+    p.add_argument("--processes", choices=("separate", "composed"), default="separate",
+                   help="graph runner: one OS process per node (default) or all in one process")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    if args.scenario == "paper":
+        from ft_bringup.paper import run_paper  # noqa: PLC0415
+
+        return run_paper(Path(args.out or "runs/paper"), runner=args.runner, overrides=args.overrides,
+                         figures=not args.no_figures, quiet=args.quiet)
+    scenario = load_scenario(args.scenario, args.overrides)
+    out = Path(args.out or f"runs/{scenario['name'] or Path(args.scenario).stem}")
+    summary = run_scenario(scenario, out, args.runner, domain_id=args.domain_id, processes=args.processes,
+                           figures=not args.no_figures, quiet=args.quiet)
+    if summary is None:
+        return EXIT_FAILED
+    print(json.dumps({k: summary[k] for k in ("scenario", "stages", "peak_ee_deviation_m",
+                                              "ee_rms_error_after_recovery_m", "final_ee_error_m", "success",
+                                              "safe_stop", "wall_time_s")}, indent=2))
+    print(f"wrote {out}/run.mcap, summary.json, scenario.yaml" + ("" if args.no_figures else ", figures/"))
+    return EXIT_OK
+
+
+def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id: int | None = None,
+                 processes: str = "separate", figures: bool = True, quiet: bool = False) -> dict | None:
+    """Run one scenario with either runner and write its outputs; returns the summary (None if the run
+    failed before producing a complete log)."""
+    from ft_bringup.report import write_run_outputs  # noqa: PLC0415
+
+    out.mkdir(parents=True, exist_ok=True)
+    dump_scenario(scenario, out / "scenario.yaml")
+    if runner == "direct":
+        from ft_bringup.direct_runner import run_direct, stderr_progress  # noqa: PLC0415
+
+        wall = run_direct(scenario, out, None if quiet else stderr_progress(scenario["name"] or "run"))
+    else:
+        from ft_bringup.graph_runner import run_graph  # noqa: PLC0415
+
+        code = run_graph(scenario, out, domain_id=domain_id, processes=processes)
+        if code != 0:
+            print(f"ft run: the graph run failed (exit code {code}); what was recorded is in {out}/run.mcap",
+                  file=sys.stderr)
+            return None
+        return json.loads((out / "summary.json").read_text())
+    return write_run_outputs(out, scenario, wall, runner, figures=figures)
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="rebuild summary.json and figures/ from a run log alone",
+                       description="Rebuild summary.json, scenario.yaml and figures/ of a run from its MCAP log.")
+    p.add_argument("log", help="a run.mcap written by ft run")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--no-figures", action="store_true")
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ft_bringup.report import write_run_outputs  # noqa: PLC0415
+    from ft_bringup.run_record import RunLogError  # noqa: PLC0415
+
+    try:
+        summary = write_run_outputs(args.out, None, None, figures=not args.no_figures, log_path=args.log)
+    except RunLogError as exc:
+        raise CliError(str(exc)) from None
+    print(json.dumps(summary, indent=2))
+    return EXIT_OK
+
+
+def _add_bag_tools(sub: argparse._SubParsersAction) -> None:
+    from ft_bringup.bag import tools  # noqa: PLC0415
+
+    p = sub.add_parser("info", help="topics, types, counts and duration of a log (like ros2 bag info)")
+    tools.add_info_arguments(p)
+    p.set_defaults(func=tools.run_info)
+    p = sub.add_parser("recover", help="write a clean copy of a log whose writer was killed")
+    tools.add_recover_arguments(p)
+    p.set_defaults(func=tools.run_recover)
+
+
+def _add_optional(sub: argparse._SubParsersAction, name: str, module: str, help_text: str) -> None:
+    """Subcommands whose modules carry their own arguments (graph, replay, bench)."""
+    import importlib  # noqa: PLC0415
+
+    try:
+        mod = importlib.import_module(f"ft_bringup.{module}")
+    except ImportError as exc:  # pragma: no cover - only while a module is missing
+        p = sub.add_parser(name, help=f"{help_text} (unavailable: {exc})")
+        p.set_defaults(func=lambda _a: _unavailable(name, exc))
+        return
+    p = sub.add_parser(name, help=help_text, description=help_text)
+    getattr(mod, f"add_{name}_arguments")(p)
+    p.set_defaults(func=getattr(mod, f"run_{name}"))
+
+
+def _unavailable(name: str, exc: Exception) -> int:
+    raise CliError(f"ft {name}: not available in this installation ({exc})")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ft",
+        description="Fault-tolerant manipulator control: run the paper's scenarios through the cores "
+        "(direct) or the ROS 2 node graph, and work with their MCAP logs.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_run(sub)
+    _add_report(sub)
+    _add_bag_tools(sub)
+    _add_optional(sub, "launch", "graph_runner", "start the node graph paced in real time until Ctrl-C")
+    _add_optional(sub, "replay", "player", "republish a log on live topics, or re-run the supervisor on it")
+    _add_optional(sub, "bench", "bench", "time the graph against bare rclpy round trips")
+    p = sub.add_parser("scenarios", help="list the shipped scenarios")
+    p.set_defaults(func=lambda _a: print("\n".join(shipped_scenarios())) or EXIT_OK)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func = getattr(args, "func", None)
+    try:
+        if args.command == "run":
+            return _cmd_run(args)
+        if args.command == "report":
+            return _cmd_report(args)
+        return int(func(args) or 0)
+    except (ScenarioError, CliError) as exc:
+        print(f"ft {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"\nft {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

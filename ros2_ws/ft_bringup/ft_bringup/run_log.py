@@ -1,0 +1,85 @@
+"""The run's MCAP log: which topics it holds and how the direct runner writes a step.
+
+Both runners write the same topics (``ft_msgs_py.topics.TOPICS``) with the same messages (built by
+``ft_msgs_py.convert``, serialized by rclpy). Log time = publish time = sim time of the step the
+message was sent in (the graph's recorder logs by ``/clock``, as rosbag2 does with use_sim_time); the
+planner's desired state for step k+1 is sent during step k. The filled scenario travels in the bag's
+metadata (custom data ``scenario_yaml``), so that a log alone is enough to rebuild its report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from rclpy.serialization import serialize_message
+
+from ft_bringup.bag import BagWriter, TopicSpec
+from ft_bringup.bag.qos_yaml import qos_from_rclpy
+from ft_msgs_py import convert
+from ft_msgs_py import topics as T
+from ft_msgs_py.layouts import DesiredState, SupervisorOutput
+from ft_msgs_py.samples import FaultTruth, JointSample
+
+SCENARIO_KEY = "scenario_yaml"
+
+
+def topic_specs() -> list[TopicSpec]:
+    """Every topic of the graph, with its offered QoS."""
+    return [TopicSpec(t.name, t.type_name, qos_from_rclpy(t.qos)) for t in T.TOPICS]
+
+
+def scenario_metadata(scenario: Mapping[str, Any]) -> dict[str, str]:
+    from ft_msgs_py.scenario import _plain  # noqa: PLC0415
+
+    return {SCENARIO_KEY: yaml.safe_dump(_plain(scenario), sort_keys=False)}
+
+
+def open_run_log(path: str | Path, scenario: Mapping[str, Any]) -> BagWriter:
+    """A BagWriter on ``path`` with every topic registered and the scenario in the metadata."""
+    return BagWriter(path, topic_specs(), metadata_extra=scenario_metadata(scenario))
+
+
+class StepWriter:
+    """Writes one lockstep step of the direct runner into the log, message by message as the graph
+    would publish them."""
+
+    def __init__(self, writer: BagWriter, joint_names: list[str], dt_s: float) -> None:
+        self.writer = writer
+        self.joint_names = joint_names
+        self.dt_s = dt_s
+        self.dt_ns = int(round(dt_s * 1e9))
+
+    def _w(self, topic: str, msg: Any, t_ns: int) -> None:
+        self.writer.write(topic, serialize_message(msg), t_ns, t_ns)
+
+    def write_step(
+        self,
+        sample: JointSample,
+        truth: FaultTruth,
+        ee_pose: np.ndarray,
+        command: np.ndarray,
+        mode: SupervisorOutput,
+        desired_next: DesiredState,
+        events: Iterable[dict[str, Any]] = (),
+        diagnostics: Any = None,
+    ) -> None:
+        t_ns = sample.step * self.dt_ns
+        self._w(T.CLOCK, convert.clock_msg(t_ns), t_ns)
+        self._w(T.JOINT_STATES, convert.sample_to_joint_state(sample, self.joint_names, self.dt_s), t_ns)
+        self._w(T.FAULT_TRUTH, convert.truth_to_msg(truth), t_ns)
+        self._w(T.EE_POSE, convert.ee_pose_msg(ee_pose, t_ns), t_ns)
+        self._w(T.COMMANDS, convert.command_to_msg(command), t_ns)
+        self._w(T.SUPERVISOR_MODE, convert.mode_to_msg(mode), t_ns)
+        self._w(T.DESIRED_STATE, convert.desired_to_msg(desired_next), t_ns)
+        for event in events:
+            self._w(T.EVENTS, convert.event_msg(event), t_ns)
+        if diagnostics is not None:
+            self._w(T.DIAGNOSTICS, diagnostics, t_ns)
+
+    def write_initial_desired(self, desired0: DesiredState) -> None:
+        """The planner's desired state of step 0 (sent before step 0, logged at t = 0)."""
+        self._w(T.DESIRED_STATE, convert.desired_to_msg(desired0), 0)

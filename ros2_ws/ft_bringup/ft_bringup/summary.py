@@ -1,0 +1,146 @@
+"""The recovery summary of a run (``summary.json``), computed from its log (``RunRecord``).
+
+Definitions (positions are the end effector's (x, y) in the world frame [m]):
+
+- ``stages``: the first failure's failure / detected / emergency_end / recovery_end times [s sim];
+  ``failures``: the same for every failure.
+- reference path time tau(t): t before the first failure; during a failure's stages I to III the
+  failure point's path time (``failure_point``: the robot should be back at A') or the original clock
+  (``rejoin``); after its recovery t - offset (the delay the recovery put into the path).
+- ``peak_ee_deviation_m``: max |p(t) - path(tau(t))| from the first failure on (whole run if none).
+- ``internal_shock_nm``: per joint, the peak |effort(t) - effort_nominal(t)| over stages I and II of
+  every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
+  faults (None for failed joints; all None without failures).
+- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none).
+- ``final_ee_error_m``: |p(T) - path(end)| at the end of the run.
+- ``success``: no safe stop, all values finite, both errors within the scenario's ``success`` bounds.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+from ft_bringup.run_record import RunRecord
+from ft_supervisor.planner_core import build_planner_core
+
+
+def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
+    """One dict per detected full failure: joint, step and time of each stage boundary."""
+    out: list[dict[str, Any]] = []
+    for ev in rec.events:
+        name = ev.get("event")
+        if name == "FAILURE_DETECTED" and ev.get("kind", "full") == "full":
+            out.append({"joint": ev["joint"], "failure": ev["failure_time_s"], "detected": ev["time_s"],
+                        "emergency_end": None, "recovery_end": None, "failure_step": ev["failure_step"],
+                        "detected_step": ev["step"]})
+        elif name == "EMERGENCY_END" and out:
+            out[-1]["emergency_end"] = ev["time_s"]
+        elif name == "RECOVERY_END" and out:
+            out[-1]["recovery_end"] = ev["time_s"]
+    steps = rec.time_s.shape[0]
+    for f in out:
+        k = f["detected_step"]
+        if 0 <= k < steps:
+            f["target_path_time_s"] = float(rec.mode_field("target_path_time_s")[k, 0])
+            f["path_time_offset_s"] = float(rec.mode_field("path_time_offset_s")[k, 0])
+    return out
+
+
+def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.ndarray:
+    t = rec.time_s
+    tau = t.copy()
+    strategy = rec.scenario["recovery"]["strategy"]
+    offset_prev = 0.0
+    for f in timeline:
+        t_f = f["failure"]
+        t_r = f["recovery_end"] if f["recovery_end"] is not None else np.inf
+        during = (t >= t_f) & (t < t_r)
+        tau[during] = f["target_path_time_s"] if strategy == "failure_point" else t[during] - offset_prev
+        after = t >= t_r
+        tau[after] = t[after] - f["path_time_offset_s"]
+        offset_prev = f["path_time_offset_s"]
+    return np.minimum(tau, rec.scenario["trajectory"]["duration_s"])
+
+
+def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
+    planner = build_planner_core(rec.scenario)
+    return np.array([planner.path(float(x))[0] for x in tau])
+
+
+def nominal_twin_effort(scenario: dict[str, Any]) -> np.ndarray:
+    """Applied torque of the same scenario without faults (the 'no-failure torque')."""
+    from ft_bringup.direct_runner import simulate  # noqa: PLC0415
+
+    twin = copy.deepcopy(scenario)
+    twin["faults"] = []
+    return simulate(twin).effort
+
+
+def _round(x: float | None, nd: int = 9) -> float | None:
+    if x is None or not np.isfinite(x):
+        return None if x is None else float(x)
+    return round(float(x), nd)
+
+
+def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: str = "direct") -> dict[str, Any]:
+    s = rec.scenario
+    names = s["robot"]["joint_names"]
+    timeline = failure_timeline(rec)
+    tau = reference_path_time(rec, timeline)
+    ref = reference_path(rec, tau)
+    err = np.linalg.norm(rec.ee_pose[:, :2] - ref[:, :2], axis=1)
+    t = rec.time_s
+    first_fail = timeline[0]["failure"] if timeline else 0.0
+    recovered = [f for f in timeline if f["recovery_end"] is not None]
+    last_rec = recovered[-1]["recovery_end"] if recovered and len(recovered) == len(timeline) else None
+    peak = float(np.nanmax(err[t >= first_fail])) if np.any(t >= first_fail) else float("nan")
+    after = t >= last_rec if last_rec is not None else (t >= 0 if not timeline else np.zeros_like(t, bool))
+    rms = float(np.sqrt(np.nanmean(err[after] ** 2))) if np.any(after) else float("nan")
+    planner = build_planner_core(s)
+    end_pose = planner.path(s["trajectory"]["duration_s"])[0]
+    final = float(np.linalg.norm(rec.ee_pose[-1, :2] - end_pose[:2]))
+    shock: dict[str, float | None] = {j: None for j in names}
+    if timeline:
+        nominal = nominal_twin_effort(s)
+        m = min(nominal.shape[0], rec.effort.shape[0])
+        dev = np.abs(rec.effort[:m] - nominal[:m])
+        failed = {f["joint"] for f in timeline}
+        window = np.zeros(m, dtype=bool)
+        for f in timeline:
+            end = f["emergency_end"] if f["emergency_end"] is not None else t[-1]
+            window |= (t[:m] >= f["failure"]) & (t[:m] <= end)
+        for i, j in enumerate(names):
+            if j not in failed and np.any(window):
+                shock[j] = _round(float(np.max(dev[window, i])), 6)
+    safe = [e for e in rec.events if e.get("event") == "SAFE_STOP"]
+    max_tau = {j: _round(float(np.nanmax(np.abs(rec.effort[:, i]))), 6) for i, j in enumerate(names)}
+    tol = s["success"]
+    finite = bool(np.all(np.isfinite(rec.position)) and np.isfinite(rms) and np.isfinite(final))
+    success = (not safe and finite and rec.complete and final <= tol["final_ee_error_m"]
+               and rms <= tol["rms_ee_error_after_recovery_m"] and len(recovered) == len(timeline))
+    first = timeline[0] if timeline else None
+
+    def stages(f: dict[str, Any] | None) -> dict[str, Any]:
+        keys = ("failure", "detected", "emergency_end", "recovery_end")
+        return {k: (None if f is None or f[k] is None else _round(f[k])) for k in keys}
+
+    return {
+        "scenario": s["name"],
+        "runner": runner,
+        "robot": s["robot"]["kind"],
+        "stages": stages(first),
+        "failures": [{"joint": f["joint"], **stages(f)} for f in timeline],
+        "peak_ee_deviation_m": _round(peak),
+        "internal_shock_nm": shock,
+        "ee_rms_error_after_recovery_m": _round(rms),
+        "final_ee_error_m": _round(final),
+        "max_abs_torque_nm": max_tau,
+        "success": bool(success),
+        "safe_stop": safe[0]["reason"] if safe else None,
+        "steps": int(t.shape[0]),
+        "complete": rec.complete,
+        "wall_time_s": None if wall_time_s is None else round(float(wall_time_s), 3),
+    }
