@@ -15,9 +15,8 @@ from typing import Any
 
 import numpy as np
 import yaml
-from rclpy.serialization import serialize_message
 
-from ft_bringup.bag import BagWriter, TopicSpec
+from ft_bringup.bag import BagWriter, TopicSpec, serialize
 from ft_bringup.bag.qos_yaml import qos_from_rclpy
 from ft_msgs_py import convert
 from ft_msgs_py import topics as T
@@ -54,7 +53,7 @@ class StepWriter:
         self.dt_ns = int(round(dt_s * 1e9))
 
     def _w(self, topic: str, msg: Any, t_ns: int) -> None:
-        self.writer.write(topic, serialize_message(msg), t_ns, t_ns)
+        self.writer.write(topic, serialize(msg), t_ns, t_ns)
 
     def write_step(
         self,
