@@ -24,7 +24,8 @@ def link_parameters(robot: Mapping[str, Any], model_error: Mapping[str, float] =
     com = robot["com_fraction"]
     e_i, e_c, e_m = (float(model_error.get(k, 0.0)) for k in ("inertia", "com", "mass"))
     return [
-        PlanarLink(length=lengths[i], mass=masses[i] * (1 + e_m), izz=izz[i] * (1 + e_i), com_fraction=com[i] * (1 + e_c))
+        PlanarLink(length=lengths[i], mass=masses[i] * (1 + e_m), izz=izz[i] * (1 + e_i),
+                   com_fraction=com[i] * (1 + e_c))
         for i in range(len(lengths))
     ]
 
@@ -54,9 +55,13 @@ def build_manipulator(robot: Mapping[str, Any], model_error: Mapping[str, float]
 
 
 def fivebar_geometry(robot: Mapping[str, Any], model_error: Mapping[str, float] = NO_ERROR):
-    """The five-bar geometry of the scenario (lengths, inertias, masses with model error)."""
+    """The five-bar geometry of the scenario (lengths, inertias, masses with model error); leg 1's elbow
+    branch is FiveBarGeometry's default (-1, the paper's start). ValueError names a missing field."""
     from ft_sim.fivebar import FiveBarGeometry  # noqa: PLC0415
 
+    for key in ("base_separation_m", "leg2_elbow"):
+        if robot.get(key) is None:
+            raise ValueError(f"robot.{key}: required for the five-bar (got {robot.get(key)!r})")
     links = link_parameters(robot, model_error)
     return FiveBarGeometry(
         lengths=tuple(lk.length for lk in links),

@@ -123,16 +123,17 @@ def _add_optional(sub: argparse._SubParsersAction, name: str, module: str, help_
     try:
         mod = importlib.import_module(f"ft_bringup.{module}")
     except ImportError as exc:  # pragma: no cover - only while a module is missing
-        p = sub.add_parser(name, help=f"{help_text} (unavailable: {exc})")
-        p.set_defaults(func=lambda _a: _unavailable(name, exc))
+        reason = str(exc)
+        p = sub.add_parser(name, help=f"{help_text} (unavailable: {reason})")
+        p.set_defaults(func=lambda _a: _unavailable(name, reason))
         return
     p = sub.add_parser(name, help=help_text, description=help_text)
     getattr(mod, f"add_{name}_arguments")(p)
     p.set_defaults(func=getattr(mod, f"run_{name}"))
 
 
-def _unavailable(name: str, exc: Exception) -> int:
-    raise CliError(f"ft {name}: not available in this installation ({exc})")
+def _unavailable(name: str, reason: str) -> int:
+    raise CliError(f"not available in this installation ({reason})")
 
 
 def build_parser() -> argparse.ArgumentParser:

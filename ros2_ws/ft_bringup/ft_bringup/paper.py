@@ -37,6 +37,16 @@ def _max_shock(summary: dict[str, Any]) -> float | None:
     return max(vals) if vals else None
 
 
+def _value(summary: dict[str, Any], key: str) -> float:
+    """A measure for comparison; missing or NaN (never recovered) counts as infinitely bad."""
+    v = summary.get(key)
+    return float("inf") if v is None or v != v else float(v)
+
+
+def _max_torque(summary: dict[str, Any]) -> float:
+    return max(v for v in summary["max_abs_torque_nm"].values() if v is not None)
+
+
 def _outcome(s: dict[str, Any]) -> str:
     if s["safe_stop"]:
         return f"safe stop: {s['safe_stop']}"
@@ -54,9 +64,10 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
     summaries: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
     plan: list[tuple[str, str, list[str]]] = [(n, n, list(overrides)) for n in names]
-    for base in ("serial_paper_gain1", "serial_paper_gain2"):
-        for lat in LATENCY_SWEEP_S:
+    for base in ("serial_paper_gain1", "serial_paper_gain2", "serial_gain3"):
+        for lat in LATENCY_SWEEP_S if base != "serial_gain3" else LATENCY_SWEEP_S[:1]:
             plan.append((f"{base}_latency{int(lat * 1000)}ms", base, [*overrides, f"detection.latency_s={lat}"]))
+    plan.append(("serial_gain3_no_failure", "serial_gain3", [*overrides, "faults=[]"]))
     for i, (label, name, sets) in enumerate(plan, 1):
         if not quiet:
             print(f"[{i}/{len(plan)}] {label}", file=sys.stderr, flush=True)
@@ -110,10 +121,17 @@ def claims_table(s: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
     g1, g2 = s.get("serial_paper_gain1"), s.get("serial_paper_gain2")
     if g1:
         st = g1["stages"]
+        ok = (st["failure"], st["detected"], st["emergency_end"]) == (4.7, 4.9, 5.0)
+        fast = s.get("serial_paper_gain1_latency20ms")
+        extra = ""
+        if fast:
+            fs = fast["stages"]
+            extra = (f"; with 20 ms detection: {fs['failure']}, {fs['detected']}, {fs['emergency_end']}, "
+                     f"{fs['recovery_end']} (stage II 0.1 s, stage III 0.5 s)")
         add("Timeline: failure 4.7 s, detected 4.9 s, emergency to 5.0 s, recovery to 5.5 s", "Sec. 3, Fig. 3",
             f"failure {st['failure']}, detected {st['detected']}, emergency end {st['emergency_end']}, "
-            f"recovery end {st['recovery_end']}",
-            "reproduced" if (st["failure"], st["detected"], st["emergency_end"]) == (4.7, 4.9, 5.0) else "differs",
+            f"recovery end {st['recovery_end']} (the recovery is refused, see below){extra}",
+            "reproduced" if ok else "differs",
             "stage boundaries equal to the paper's to one step (1 ms)")
     for label, run in (("I (15, 74, 120)", g1), ("II (30, 299, 990)", g2)):
         if run:
@@ -143,13 +161,15 @@ def claims_table(s: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
         add("5 % CoM + 10 % inertia error: the reconfigured serial robot cannot complete the task", "Sec. 5, Fig. 7",
             _outcome(big), "reproduced" if not big["success"] else "not reproduced",
             "the run does not meet the success criterion")
-    g3 = s.get("serial_gain3")
-    if g3:
-        unstable = g3["safe_stop"] is not None or (g3["final_ee_error_m"] or 0) > 0.1
+    g3, g3_fast, g3_nom = s.get("serial_gain3"), s.get("serial_gain3_latency20ms"), s.get("serial_gain3_no_failure")
+    if g3 and g3_fast and g3_nom:
+        unstable = not g3_nom["success"] or not g3_fast["success"]
         add("Gain set III (60, 1199, 7980) may make the serial system unstable", "Sec. 5",
-            f"{_outcome(g3)}; max |torque| {max(v for v in g3['max_abs_torque_nm'].values() if v is not None):.4g} N m",
+            f"no failure: {_outcome(g3_nom)}; phi3 failure, 200 ms detection: {_outcome(g3)}; "
+            f"20 ms detection: {_outcome(g3_fast)}; max torque {_max_torque(g3_fast):.4g} N m",
             "reproduced" if unstable else "not reproduced (stable here)",
-            "diverges or ends > 10 cm off the path")
+            "unstable = the no-failure run or the 20 ms-detection failure run misses the success criterion "
+            "(the 200 ms run is decided by reachability, not by the gains)")
     par, par2 = s.get("parallel_paper"), s.get("parallel_gain2")
     if par:
         add("Five-bar, 2phi2 then 1phi2 fail, gain (15, 74, 120): recovers onto the path (active set switched)",
@@ -161,7 +181,7 @@ def claims_table(s: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
             "reproduced" if unstable else "not reproduced (stable here)", "diverges or ends > 10 cm off the path")
     if par and g1:
         keys = ("peak_ee_deviation_m", "ee_rms_error_after_recovery_m")
-        better = [par[k] is not None and g1[k] is not None and par[k] < g1[k] for k in keys]
+        better = [_value(par, k) < _value(g1, k) for k in keys]
         shock_p, shock_s = _max_shock(par), _max_shock(g1)
         better.append(shock_p is not None and shock_s is not None and shock_p < shock_s)
         add("The parallel robot recovers better than the serial one", "Sec. 6",
@@ -187,7 +207,8 @@ def render_markdown(rows: list[dict[str, str]], s: dict[str, dict[str, Any]], wa
         lines.append("| " + " | ".join(r[k].replace("|", "/") for k in ("claim", "paper", "measured", "verdict",
                                                                         "criterion")) + " |")
     lines += ["", "## Runs", "", "| run | success | peak EE deviation [m] | EE RMS after recovery [m] | "
-              "final EE error [m] | max internal shock [N m] | safe stop | wall [s] |", "|---|---|---|---|---|---|---|---|"]
+              "final EE error [m] | max internal shock [N m] | safe stop | wall [s] |",
+              "|---|---|---|---|---|---|---|---|"]
     for name, r in s.items():
         lines.append(f"| {name} | {_fmt(r['success'])} | {_fmt(r['peak_ee_deviation_m'])} | "
                      f"{_fmt(r['ee_rms_error_after_recovery_m'])} | {_fmt(r['final_ee_error_m'])} | "
