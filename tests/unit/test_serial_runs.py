@@ -97,3 +97,17 @@ def test_report_from_log_equals_run_summary(gain1_fast, tmp_path):
     b = json.loads((tmp_path / "summary.json").read_text())
     a.pop("wall_time_s"), b.pop("wall_time_s")
     assert a == b
+
+
+def test_rejoin_strategy_meets_the_path_on_the_original_clock(tmp_path):
+    """A -> B -> C: the recovery ends on the path point of the recovery end time; no delay, 10 s run."""
+    code = main(["run", "serial_paper_gain1", "--out", str(tmp_path), "--set", "detection.latency_s=0.02",
+                 "--set", "recovery.strategy=rejoin", "--no-figures", "--quiet"])
+    assert code == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    rec = load_run(tmp_path / "run.mcap")
+    assert rec.time_s[-1] == pytest.approx(10.0)
+    k_r = int(round(s["stages"]["recovery_end"] / rec.dt_s))
+    assert rec.mode_field("path_time_offset_s")[k_r, 0] == pytest.approx(0.0, abs=1e-12)
+    assert rec.mode_field("target_path_time_s")[k_r, 0] == pytest.approx(5.32, abs=1e-9)
+    assert s["success"] is True and s["final_ee_error_m"] < 1e-3
