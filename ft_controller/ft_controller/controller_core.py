@@ -6,6 +6,11 @@ distributed onto all actuators by the model (serial: scatter; five-bar: eq. 2-4 
 controller's model, built with the scenario's model error; with joints locked it is the reduced model
 of that erroneous model.
 
+First step after a detection: the mode of detection step k_d reaches the controller at step k_d + 1,
+but the planner sees it only from step k_d + 2 (docs/ARCHITECTURE.md), so desired k_d + 1 still follows
+the pre-failure plan. For that one step the controller holds the measured position (zero desired
+velocity and acceleration), as the planner does from the next step on.
+
 Integral term: e is integrated by the rectangle rule, int_k = int_{k-1} + e_k dt. It is reset to zero
 whenever the controlled set, the set of joints treated as locked or the recovery stage changes (when
 ``controller.reset_integral_on_switch``, the default): the old integral belongs to another robot and
@@ -15,6 +20,7 @@ another reference. A joint treated as locked contributes nothing.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -40,12 +46,28 @@ class ControllerCore:
         self.integral = np.zeros(self.n)
         self._signature: tuple | None = None
         self.integral_resets: list[int] = []
+        # per controlled set and gains object: the controlled indices and the gains on them
+        self._sliced_for: tuple[int, ...] | None = None
+        self._sliced_gains: Gains | None = None
+        self._sliced: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _on_controlled(self, controlled: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(idx, kv[idx], kp[idx], ki[idx]) for the controlled joints, rebuilt when the set or gains change."""
+        g = self.gains
+        if self._sliced is None or self._sliced_for != controlled or self._sliced_gains is not g:
+            idx = np.array(controlled, dtype=int)
+            self._sliced = (idx, g.kv[idx], g.kp[idx], g.ki[idx])
+            self._sliced_for, self._sliced_gains = controlled, g
+        return self._sliced
 
     def compute(self, sample: JointSample, desired: DesiredState, mode: SupervisorOutput) -> np.ndarray:
         """Torque command [N m] for all n joints (0 for failed actuators)."""
         q, qd = sample.position, sample.velocity
         if mode.safe_stop:
             return np.zeros(self.n)
+        if mode.detected_step >= 0 and desired.step <= mode.detected_step + 1:
+            zeros = np.zeros(self.n)
+            desired = replace(desired, position=q.copy(), velocity=zeros, acceleration=zeros)
         failed = np.flatnonzero(mode.failed)
         locked = {int(j): float(q[j]) for j in failed} if self.locks_failed_joints else {}
         controlled = tuple(int(i) for i in np.flatnonzero(mode.active))
@@ -55,14 +77,11 @@ class ControllerCore:
                 self.integral[:] = 0.0
                 self.integral_resets.append(sample.step)
             self._signature = signature
-        idx = list(controlled)
+        idx, kv, kp, ki = self._on_controlled(controlled)
         e = desired.position[idx] - q[idx]
         e_dot = desired.velocity[idx] - qd[idx]
         self.integral[idx] += e * self.dt_s
-        g = self.gains
-        accel = (
-            desired.acceleration[idx] + g.kv[idx] * e_dot + g.kp[idx] * e + g.ki[idx] * self.integral[idx]
-        )
+        accel = desired.acceleration[idx] + kv * e_dot + kp * e + ki * self.integral[idx]
         m_c, h_c = self.model.controlled_dynamics(q, qd, controlled, locked)
         tau_c = m_c @ accel + h_c
         tau = self.model.distribute(tau_c, q, controlled, mode.weights)

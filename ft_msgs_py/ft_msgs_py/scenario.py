@@ -149,7 +149,7 @@ SCHEMA: dict[str, Any] = {
         "recovery_s": F("float", 0.5, check=_positive),
         "rejoin_lead_s": F("float", 0.0, check=_nonneg),
         "emergency_reference": F("str", "hold", choices=("hold",)),
-        "min_active_set_condition": F("float", 1.0e6, check=_positive),
+        "min_active_set_condition": F("float", 50.0, check=_positive),
     },
     "brake": {
         "viscous_nms_per_rad": F("float", 1.0e5, check=_positive),

@@ -7,7 +7,7 @@ and required locks).
 
 NaN guard: a command that is not n finite numbers never reaches the plant. The simulator records
 an ``INVALID_COMMAND`` event and goes to a safe stop: every joint is braked to a standstill at once
-and held (an ideal holding brake; the arm is frozen from then on). ``safe_stop(reason)`` does the same
+and held (an ideal holding brake: the plant is no longer integrated, its velocities read 0). ``safe_stop(reason)`` does the same
 for a lost peer.
 """
 
@@ -49,7 +49,8 @@ class SimulatorCore:
         return self.step_index * self.dt_s
 
     def sample(self) -> JointSample:
-        q, qd = self.sensor.measure(self.plant.q, self.plant.qd)
+        qd_true = np.zeros(self.n) if self.safe_stopped else self.plant.qd
+        q, qd = self.sensor.measure(self.plant.q, qd_true)
         effort = self._frozen_effort if self.safe_stopped else self.plant.applied_torque
         return JointSample(self.step_index, self.time_s, q, qd, effort.copy())
 
@@ -79,9 +80,6 @@ class SimulatorCore:
         self.safe_stopped = True
         self.safe_stop_reason = reason
         self._frozen_effort = np.zeros(self.n)
-        for j in range(self.n):
-            if not self.plant.locked[j]:
-                self.plant.force_lock(j) if hasattr(self.plant, "force_lock") else None
         self._events.append(self._event_dict(self.step_index, Event.SAFE_STOP.name, reason=reason))
 
     def step(self, tau_cmd: np.ndarray, mode: SupervisorOutput) -> None:

@@ -34,10 +34,12 @@ PATH_CHECK_PERIOD_S = 0.01
 
 
 def check_path(kin: PlannerKinematics, tau_from: float, tau_to: float, controlled: Sequence[int],
-               locked: Mapping[int, float], q_guess: np.ndarray) -> str | None:
+               locked: Mapping[int, float], q_guess: np.ndarray, max_condition: float = np.inf) -> str | None:
     """Whether the robot as it is now (locked joints, controlled set) can follow the original path from
     path time ``tau_from`` to ``tau_to`` [s], checked every 10 ms by the same inverse kinematics the planner
-    uses; None if it can, else what stops it."""
+    uses and, where the kinematics reports one (``condition(q, controlled)``: the five-bar's active set),
+    the conditioning of the controlled set; None if it can, else what stops it."""
+    condition = getattr(kin, "condition", None)
     q = np.asarray(q_guess, dtype=float)
     count = max(1, int(np.ceil((tau_to - tau_from) / PATH_CHECK_PERIOD_S)))
     for tau in np.linspace(tau_from, tau_to, count + 1):
@@ -46,6 +48,11 @@ def check_path(kin: PlannerKinematics, tau_from: float, tau_to: float, controlle
             q, _, _ = kin.track(pose, vel, acc, controlled, locked, q)
         except ValueError as exc:  # IKError is a ValueError
             return f"path point at path time {tau:.3f} s unreachable for the reconfigured robot: {exc}"
+        if condition is not None:
+            cond = condition(q, tuple(controlled))
+            if not cond <= max_condition:
+                return (f"controlled joints {list(controlled)} ill-conditioned at path time {tau:.3f} s: "
+                        f"condition number {cond:.3g} > {max_condition:.3g}")
     return None
 
 
@@ -60,13 +67,23 @@ class SerialPlannerKinematics:
         self.duration_s = duration_s
         self._locked_key: tuple | None = None
         self._locked_chain: LockedChain | None = None
+        self._motion_tau = float("nan")
+        self._motion: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _joint_motion(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nominal (q, qd, qdd) at ``tau``, kept for the last tau (the planner asks ``nominal`` and
+        ``path`` at the same path time in one step); shared arrays, copied before they leave."""
+        if self._motion is None or tau != self._motion_tau:
+            self._motion = self._nominal.evaluate(tau)
+            self._motion_tau = tau
+        return self._motion
 
     def nominal(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self._nominal.evaluate(tau)
+        q, qd, qdd = self._joint_motion(tau)
+        return q.copy(), qd.copy(), qdd.copy()
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        q, qd, qdd = self._nominal.evaluate(tau)
-        return self.chain.ee_derivatives(q, qd, qdd)
+        return self.chain.ee_derivatives(*self._joint_motion(tau))
 
     def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
         return {int(j): float(q[j]) for j in np.flatnonzero(mode.failed)}

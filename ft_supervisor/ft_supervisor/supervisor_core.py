@@ -219,7 +219,7 @@ class SupervisorCore:
         locked = self.kinematics.locked_angles(m, sample.position)
         controlled = [int(i) for i in np.flatnonzero(m.active)]
         return check_path(self.kinematics, m.target_path_time_s, self.trajectory_end_s, controlled, locked,
-                          sample.position)
+                          sample.position, self.min_condition)
 
 
 def health_from_mode(mode: SupervisorOutput, truth_locked: np.ndarray | None = None) -> np.ndarray:

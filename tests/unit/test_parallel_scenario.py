@@ -124,3 +124,12 @@ def test_end_effector_tracks_the_path_after_the_last_recovery(paper_run: dict[st
     tau_d = np.full(during.sum(), 4.7)
     ref_d = np.array([planner.path(float(x))[0][:2] for x in tau_d])
     assert np.linalg.norm(arrays.ee_pose[during, :2] - ref_d, axis=1).max() > 0.02
+
+
+def test_switch_into_an_ill_conditioned_set_is_refused():
+    """With leg 2 on the other elbow branch the set {leg1_phi1, leg2_phi1} nears a singularity later on the
+    path: the supervisor must refuse the switch (safe stop, reason named) instead of driving into it."""
+    arrays = direct_runner.simulate(load_scenario("parallel_paper", ["robot.leg2_elbow=-1"]))
+    assert "supervisor safe stop" in arrays.safe_stop_reason
+    k = int(round(6.8 / 0.001))
+    assert np.all(arrays.position[k + 2:] == arrays.position[k + 2])  # frozen by the holding brake
