@@ -12,7 +12,8 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
   every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
   faults (None for failed joints; all None without failures).
 - ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none).
-- ``final_ee_error_m``: |p(T) - path(end)| at the end of the run.
+- ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
+  lasts the whole path).
 - ``success``: no safe stop, all values finite, both errors within the scenario's ``success`` bounds.
 """
 
@@ -99,9 +100,7 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     peak = float(np.nanmax(err[t >= first_fail])) if np.any(t >= first_fail) else float("nan")
     after = t >= last_rec if last_rec is not None else (t >= 0 if not timeline else np.zeros_like(t, bool))
     rms = float(np.sqrt(np.nanmean(err[after] ** 2))) if np.any(after) else float("nan")
-    planner = build_planner_core(s)
-    end_pose = planner.path(s["trajectory"]["duration_s"])[0]
-    final = float(np.linalg.norm(rec.ee_pose[-1, :2] - end_pose[:2]))
+    final = float(err[-1])
     shock: dict[str, float | None] = {j: None for j in names}
     if timeline:
         nominal = nominal_twin_effort(s)
