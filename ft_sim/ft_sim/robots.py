@@ -8,9 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from ft_sim import serial_robot
 from ft_sim.manipulator import SerialManipulator
 from ft_sim.robot_model import RobotDynamics
-from ft_sim.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
+from ft_sim.urdf import PlanarLink, slender_rod_mass
 
 NO_ERROR = {"inertia": 0.0, "com": 0.0, "mass": 0.0}
 
@@ -32,8 +33,8 @@ def link_parameters(robot: Mapping[str, Any], model_error: Mapping[str, float] =
 
 def serial_dynamics(robot: Mapping[str, Any], model_error: Mapping[str, float] = NO_ERROR) -> RobotDynamics:
     """Pinocchio dynamics of the serial robot of the scenario (gravity along -y)."""
-    urdf = planar_chain_urdf("serial_arm", link_parameters(robot, model_error), robot["joint_names"])
-    return RobotDynamics.from_urdf(urdf, gravity_m_s2=robot["gravity_m_s2"])
+    return serial_robot.serial_dynamics(link_parameters(robot, model_error), robot["joint_names"],
+                                        robot["gravity_m_s2"])
 
 
 def _friction(robot: Mapping[str, Any]) -> tuple[np.ndarray | None, np.ndarray | None]:
