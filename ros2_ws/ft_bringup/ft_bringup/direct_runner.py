@@ -8,6 +8,7 @@ give the same numbers. ``run_direct`` writes ``run.mcap`` (the same topics the g
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -56,6 +57,10 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
     out_c = np.zeros((steps + 1, n))
     out_x = np.zeros((steps + 1, 3))
     writer = open_run_log(log_path, scenario) if log_path is not None else None
+    if writer is not None and threading.current_thread() is threading.main_thread():
+        # Ctrl-C / SIGTERM inside an MCAP write would finalise a half-written chunk: the writer holds the
+        # signal until the message is stored, closes the file, then raises KeyboardInterrupt / SystemExit.
+        writer.finalize_on_signals()
     step_writer = StepWriter(writer, names, dt) if writer is not None else None
     t_start = time.perf_counter()
     try:
