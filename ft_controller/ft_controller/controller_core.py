@@ -68,9 +68,9 @@ class ControllerCore:
         if mode.detected_step >= 0 and desired.step <= mode.detected_step + 1:
             zeros = np.zeros(self.n)
             desired = replace(desired, position=q.copy(), velocity=zeros, acceleration=zeros)
-        failed = np.flatnonzero(mode.failed)
+        failed = mode.failed.nonzero()[0]
         locked = {int(j): float(q[j]) for j in failed} if self.locks_failed_joints else {}
-        controlled = tuple(int(i) for i in np.flatnonzero(mode.active))
+        controlled = tuple(mode.active.nonzero()[0].tolist())
         signature = (controlled, tuple(sorted(locked)), int(mode.stage))
         if signature != self._signature:
             if self.reset_integral_on_switch and self._signature is not None:

@@ -1,12 +1,21 @@
 """Records <-> ROS 2 messages. The nodes and the direct runner's recorder use only these.
 
 Times: ROS stamps carry sim time t_k = k * dt. Float64MultiArray layouts are in ``layouts``.
+
+Reused messages: the per-step builders (``clock_msg``, ``sample_to_joint_state``, ``truth_to_msg``,
+``ee_pose_msg``, ``command_to_msg``, ``mode_to_msg``, ``desired_to_msg``) return one message object per
+builder (and per joint count) and thread, built once with its constant parts (labelled layout,
+frame id) and refilled on every call. Publish or serialize the message before the next call of the
+same builder in the same thread (the nodes publish at once, the direct runner serializes at once);
+do not keep or mutate it. ``time_msg``, ``event_msg`` and ``diagnostics_msg`` return new objects.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -21,6 +30,22 @@ from ft_msgs_py.layouts import DesiredState, Layout, SupervisorOutput, desired_l
 from ft_msgs_py.samples import FaultTruth, JointSample
 
 WORLD_FRAME = "world"
+
+_M = TypeVar("_M")
+_templates = threading.local()  # per thread: builder key -> the reused message
+
+
+def _template(key: Any, factory: Callable[[], _M]) -> _M:
+    """The reused message of ``key`` in this thread, built by ``factory`` on first use."""
+    cache: dict[Any, Any] = _templates.__dict__
+    msg = cache.get(key)
+    if msg is None:
+        msg = cache[key] = factory()
+    return msg
+
+
+def _set_stamp(stamp: Time, time_ns: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(int(time_ns), 1_000_000_000)
 
 
 def time_msg(time_ns: int) -> Time:
@@ -37,14 +62,17 @@ def step_time_ns(step: int, dt_s: float) -> int:
 
 
 def clock_msg(time_ns: int) -> Clock:
-    return Clock(clock=time_msg(time_ns))
+    """The /clock message (reused, see the module docstring)."""
+    msg = _template("clock", Clock)
+    _set_stamp(msg.clock, time_ns)
+    return msg
 
 
 # --- /joint_states ----------------------------------------------------------------------------
 def sample_to_joint_state(sample: JointSample, joint_names: Sequence[str], dt_s: float) -> JointState:
-    msg = JointState()
-    msg.header.stamp = time_msg(step_time_ns(sample.step, dt_s))
-    msg.header.frame_id = ""
+    """The /joint_states message of ``sample`` (reused, see the module docstring)."""
+    msg = _template("joint_state", JointState)
+    _set_stamp(msg.header.stamp, step_time_ns(sample.step, dt_s))
     msg.name = list(joint_names)
     msg.position = sample.position.tolist()
     msg.velocity = sample.velocity.tolist()
@@ -65,16 +93,23 @@ def joint_state_to_sample(msg: JointState, dt_s: float) -> JointSample:
 
 
 # --- labelled Float64MultiArray ---------------------------------------------------------------
-def _labelled(layout: Layout, data: np.ndarray) -> Float64MultiArray:
+def _labelled_msg(layout: Layout) -> Float64MultiArray:
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=name, size=size, stride=size) for name, size in layout.fields]
     msg.layout.data_offset = 0
+    return msg
+
+
+def _labelled(kind: str, n: int, layout_of: Callable[[int], Layout], data: np.ndarray) -> Float64MultiArray:
+    """The reused message of ``kind`` for ``n`` joints (its layout built once) filled with ``data``."""
+    msg = _template((kind, n), lambda: _labelled_msg(layout_of(n)))
     msg.data = np.asarray(data, dtype=float).tolist()
     return msg
 
 
 def mode_to_msg(mode: SupervisorOutput) -> Float64MultiArray:
-    return _labelled(supervisor_layout(mode.failed.shape[0]), mode.to_array())
+    """/ft/supervisor/mode (reused, see the module docstring)."""
+    return _labelled("mode", mode.failed.shape[0], supervisor_layout, mode.to_array())
 
 
 def msg_to_mode(msg: Float64MultiArray, n: int) -> SupervisorOutput:
@@ -82,7 +117,8 @@ def msg_to_mode(msg: Float64MultiArray, n: int) -> SupervisorOutput:
 
 
 def desired_to_msg(desired: DesiredState) -> Float64MultiArray:
-    return _labelled(desired_layout(desired.position.shape[0]), desired.to_array())
+    """/ft/desired_state (reused, see the module docstring)."""
+    return _labelled("desired", desired.position.shape[0], desired_layout, desired.to_array())
 
 
 def msg_to_desired(msg: Float64MultiArray, n: int) -> DesiredState:
@@ -94,8 +130,9 @@ def truth_layout(n: int) -> Layout:
 
 
 def truth_to_msg(truth: FaultTruth) -> Float64MultiArray:
+    """/ft/fault_truth (reused, see the module docstring)."""
     n = truth.health.shape[0]
-    return _labelled(truth_layout(n), np.concatenate([[truth.step], truth.health.astype(float)]))
+    return _labelled("truth", n, truth_layout, np.concatenate([[truth.step], truth.health.astype(float)]))
 
 
 def msg_to_truth(msg: Float64MultiArray, n: int) -> FaultTruth:
@@ -106,8 +143,10 @@ def msg_to_truth(msg: Float64MultiArray, n: int) -> FaultTruth:
 
 # --- /effort_controller/commands --------------------------------------------------------------
 def command_to_msg(tau: np.ndarray) -> Float64MultiArray:
-    """Plain data in joint order, as ros2_control's JointGroupEffortController takes it (no layout)."""
-    msg = Float64MultiArray()
+    """Plain data in joint order, as ros2_control's JointGroupEffortController takes it (no layout).
+
+    Reused, see the module docstring."""
+    msg = _template("command", Float64MultiArray)
     msg.data = np.asarray(tau, dtype=float).tolist()
     return msg
 
@@ -121,11 +160,17 @@ def msg_to_command(msg: Float64MultiArray, n: int) -> np.ndarray:
 
 
 # --- end-effector pose -----------------------------------------------------------------------
-def ee_pose_msg(pose: np.ndarray, time_ns: int) -> PoseStamped:
-    """(x, y, phi) in the world frame as a PoseStamped (rotation phi about z)."""
+def _world_pose() -> PoseStamped:
     msg = PoseStamped()
-    msg.header.stamp = time_msg(time_ns)
     msg.header.frame_id = WORLD_FRAME
+    return msg
+
+
+def ee_pose_msg(pose: np.ndarray, time_ns: int) -> PoseStamped:
+    """(x, y, phi) in the world frame as a PoseStamped (rotation phi about z); reused, see the module
+    docstring."""
+    msg = _template("ee_pose", _world_pose)
+    _set_stamp(msg.header.stamp, time_ns)
     msg.pose.position.x = float(pose[0])
     msg.pose.position.y = float(pose[1])
     msg.pose.orientation.z = float(np.sin(pose[2] / 2.0))
@@ -189,7 +234,8 @@ def diagnostics_msg(
             name=f"{source}: recovery stage",
             message=detail or stage.name.lower(),
             hardware_id=hardware_id,
-            values=[KeyValue(key="stage", value=stage.name), KeyValue(key="stage_code", value=str(int(stage)))],
+            values=[KeyValue(key="stage", value=stage.name),
+                    KeyValue(key="stage_code", value=str(int(stage)))],
         )
     )
     msg.status = statuses

@@ -30,6 +30,7 @@ class RobotDynamics:
         self.n = model.nq
         self.tip_frame = tip_frame
         self._tip_id = model.getFrameId(tip_frame)
+        self._lower = np.tril_indices(self.n, -1)
 
     @classmethod
     def from_urdf(
@@ -46,8 +47,9 @@ class RobotDynamics:
     # --- dynamics ---------------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), symmetric (n, n)."""
-        m = pin.crba(self.model, self.data, q)
-        return np.triu(m) + np.triu(m, 1).T
+        m = pin.crba(self.model, self.data, q).copy()  # CRBA fills the upper triangle only
+        m[self._lower] = m.T[self._lower]
+        return m
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """C(q, qd) qd + G(q) [N m]."""

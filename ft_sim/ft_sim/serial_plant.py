@@ -28,8 +28,8 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from ft_msgs_py.codes import ActuatorHealth
 
+from ft_msgs_py.codes import ActuatorHealth
 from ft_sim.actuators import ActuatorBank
 from ft_sim.brake import BrakeModel
 from ft_sim.integrators import RK4_WEIGHTS, rk4_second_order
@@ -176,20 +176,21 @@ class SerialPlant:
         for j in self._onsets.get(k, ()):
             self.events.append((k, "fault_onset", j))
         applied = self.actuators.deliver(tau, k)
+        any_brake = False
         if bcmd.any():
             braked = bcmd & (self.actuators.health(k) != _HEALTHY) & ~self.locked
             for j in np.flatnonzero(braked & ~self.braked):
                 self.events.append((k, "brake_engaged", int(j)))
+            if braked.any():
+                at_rest = braked & (np.abs(self.qd) < self.brake.lock_speed_rad_s)
+                if at_rest.any():  # the brake grips a joint already at rest: lock before integrating
+                    self._lock(np.flatnonzero(at_rest), k)
+                    braked = braked & ~at_rest
+                any_brake = bool(braked.any())
         else:
             braked = np.zeros(n, dtype=bool)
-        if braked.any():
-            at_rest = braked & (np.abs(self.qd) < self.brake.lock_speed_rad_s)
-            if at_rest.any():  # the brake grips a joint already at rest: lock before integrating
-                self._lock(np.flatnonzero(at_rest), k)
-                braked = braked & ~at_rest
         self.braked = braked
         self.applied_torque = applied
-        any_brake = bool(braked.any())
         qd_start = self.qd.copy() if any_brake else self.qd
         self.brake_torque = np.zeros(n)
         if self._free.size:

@@ -34,6 +34,25 @@ def _rev_cumsum(a: np.ndarray) -> np.ndarray:
     return a[::-1].cumsum()[::-1]
 
 
+def condition_estimate_3x3(m: np.ndarray) -> float:
+    """Frobenius condition number ||A||_F ||A^-1||_F of a 3x3 matrix (inf if singular).
+
+    Computed from the cofactors (A^-1 = adj(A) / det A) in a few dozen flops, instead of an SVD. It
+    bounds the 2-norm condition number: cond_2(A) <= cond_F(A) <= 3 cond_2(A).
+    """
+    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
+    c00, c01, c02 = e * i - f * h, f * g - d * i, d * h - e * g
+    c10, c11, c12 = c * h - b * i, a * i - c * g, b * g - a * h
+    c20, c21, c22 = b * f - c * e, c * d - a * f, a * e - b * d
+    det = a * c00 + b * c01 + c * c02
+    if det == 0.0:
+        return math.inf
+    norm_a = math.sqrt(a * a + b * b + c * c + d * d + e * e + f * f + g * g + h * h + i * i)
+    norm_adj = math.sqrt(c00 * c00 + c01 * c01 + c02 * c02 + c10 * c10 + c11 * c11 + c12 * c12
+                         + c20 * c20 + c21 * c21 + c22 * c22)
+    return norm_a * norm_adj / abs(det)
+
+
 class PlanarChain:
     """Planar serial chain of ``n`` revolute joints with link lengths ``lengths`` [m]."""
 
@@ -59,20 +78,23 @@ class PlanarChain:
         arr = np.asarray(v, dtype=float)
         if arr.shape != (self.n,):
             raise ValueError(f"{name} must have shape ({self.n},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise ValueError(f"{name} must be finite, got {arr}")
         return arr
 
     def _link_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Absolute link angles phi_i and L_i cos(phi_i), L_i sin(phi_i)."""
-        phi = self.base_angle + np.cumsum(q)
+        phi = self.base_angle + q.cumsum()
         return phi, self.lengths * np.cos(phi), self.lengths * np.sin(phi)
+
+    # The underscored ``_fk``, ``_jacobian``, ``_jacobian_dot`` take checked float arrays (internal use).
+    def _fk(self, q: np.ndarray) -> np.ndarray:
+        phi, lc, ls = self._link_terms(q)
+        return np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
 
     def fk(self, q: ArrayLike) -> np.ndarray:
         """Tip pose (x, y, phi), shape (3,)."""
-        q = self._check("q", q)
-        phi, lc, ls = self._link_terms(q)
-        return np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
+        return self._fk(self._check("q", q))
 
     def joint_positions(self, q: ArrayLike) -> np.ndarray:
         """World (x, y) of the base, of each further joint and of the tip, shape (n+1, 2)."""
@@ -84,36 +106,44 @@ class PlanarChain:
         out[1:, 1] = self.base_xy[1] + np.cumsum(ls)
         return out
 
-    def jacobian(self, q: ArrayLike) -> np.ndarray:
-        """d(x, y, phi)/dq, shape (3, n)."""
-        q = self._check("q", q)
+    def _jacobian(self, q: np.ndarray) -> np.ndarray:
         _, lc, ls = self._link_terms(q)
         jac = np.ones((3, self.n))
         jac[0] = -_rev_cumsum(ls)
         jac[1] = _rev_cumsum(lc)
         return jac
 
-    def jacobian_dot(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
-        """Time derivative of the Jacobian along joint velocity ``qd`` [rad/s], shape (3, n)."""
-        q = self._check("q", q)
-        qd = self._check("qd", qd)
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
+        """d(x, y, phi)/dq, shape (3, n)."""
+        return self._jacobian(self._check("q", q))
+
+    def _jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         _, lc, ls = self._link_terms(q)
-        w = np.cumsum(qd)  # absolute link angular velocities
+        w = qd.cumsum()  # absolute link angular velocities
         jd = np.zeros((3, self.n))
         jd[0] = -_rev_cumsum(lc * w)
         jd[1] = -_rev_cumsum(ls * w)
         return jd
 
+    def jacobian_dot(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
+        """Time derivative of the Jacobian along joint velocity ``qd`` [rad/s], shape (3, n)."""
+        return self._jacobian_dot(self._check("q", q), self._check("qd", qd))
+
     def ee_derivatives(
-        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, validate: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Tip (pose, vel, acc): vel = J qd, acc = J qdd + Jdot qd, each shape (3,)."""
-        q = self._check("q", q)
-        qd = self._check("qd", qd)
-        qdd = self._check("qdd", qdd)
+        """Tip (pose, vel, acc): vel = J qd, acc = J qdd + Jdot qd, each shape (3,).
+
+        ``validate=False`` skips the shape and finiteness checks, for callers whose inputs are float
+        arrays of shape (n,) by construction (the planner's nominal motion).
+        """
+        if validate:
+            q = self._check("q", q)
+            qd = self._check("qd", qd)
+            qdd = self._check("qdd", qdd)
         phi, lc, ls = self._link_terms(q)
-        w = np.cumsum(qd)
-        al = np.cumsum(qdd)
+        w = qd.cumsum()
+        al = qdd.cumsum()
         w2 = w * w
         pose = np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
         vel = np.array([-(ls @ w), lc @ w, w[-1]])
@@ -154,37 +184,53 @@ class LockedChain:
         self.base_offset = chain.base_xy + vec[seg_of_link < 0].sum(axis=0)
         self.segments = np.array([vec[seg_of_link == k].sum(axis=0) for k in range(self.nf)])  # (nf, 2)
         self.phi_offset = float(off[-1])  # phi = phi_offset + sum(qf)
+        self._seg_len = np.hypot(self.segments[:, 0], self.segments[:, 1])  # [m]
+        self._seg_angle = np.arctan2(self.segments[:, 1], self.segments[:, 0])  # [rad] at qf = 0
+        self._scale = float(chain.lengths.sum())  # [m]
 
     def _check(self, name: str, v: ArrayLike) -> np.ndarray:
         arr = np.asarray(v, dtype=float)
         if arr.shape != (self.nf,):
             raise ValueError(f"{name} must have shape ({self.nf},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise ValueError(f"{name} must be finite, got {arr}")
         return arr
 
-    def full(self, qf: ArrayLike) -> np.ndarray:
-        """All n joint angles [rad]: the locked values with ``qf`` in the free slots."""
+    # The underscored ``_full``, ``_fk``, ``_jacobian``, ``_jacobian_dot`` take checked arrays.
+    def _full(self, qf: np.ndarray) -> np.ndarray:
         q = self._q_fixed.copy()
-        q[self._free_idx] = self._check("qf", qf)
+        q[self._free_idx] = qf
         return q
 
-    def _full_rate(self, qfd: ArrayLike) -> np.ndarray:
+    def full(self, qf: ArrayLike) -> np.ndarray:
+        """All n joint angles [rad]: the locked values with ``qf`` in the free slots."""
+        return self._full(self._check("qf", qf))
+
+    def _full_rate(self, qfd: np.ndarray) -> np.ndarray:
         qd = np.zeros(self.chain.n)
-        qd[self._free_idx] = self._check("qfd", qfd)
+        qd[self._free_idx] = qfd
         return qd
+
+    def _fk(self, qf: np.ndarray) -> np.ndarray:
+        return self.chain._fk(self._full(qf))
 
     def fk(self, qf: ArrayLike) -> np.ndarray:
         """Tip pose (x, y, phi), shape (3,)."""
-        return self.chain.fk(self.full(qf))
+        return self._fk(self._check("qf", qf))
+
+    def _jacobian(self, qf: np.ndarray) -> np.ndarray:
+        return self.chain._jacobian(self._full(qf))[:, self._free_idx]
 
     def jacobian(self, qf: ArrayLike) -> np.ndarray:
         """d(x, y, phi)/dqf, shape (3, nf)."""
-        return self.chain.jacobian(self.full(qf))[:, self._free_idx]
+        return self._jacobian(self._check("qf", qf))
+
+    def _jacobian_dot(self, qf: np.ndarray, qfd: np.ndarray) -> np.ndarray:
+        return self.chain._jacobian_dot(self._full(qf), self._full_rate(qfd))[:, self._free_idx]
 
     def jacobian_dot(self, qf: ArrayLike, qfd: ArrayLike) -> np.ndarray:
         """Time derivative of ``jacobian`` along ``qfd`` [rad/s], shape (3, nf)."""
-        return self.chain.jacobian_dot(self.full(qf), self._full_rate(qfd))[:, self._free_idx]
+        return self._jacobian_dot(self._check("qf", qf), self._check("qfd", qfd))
 
     def ik(self, pose: ArrayLike, qf_guess: ArrayLike) -> np.ndarray:
         """Free joint angles reaching ``pose`` = (x, y, phi); needs exactly 3 free joints.
@@ -197,13 +243,11 @@ class LockedChain:
         if self.nf != 3:
             raise ValueError(f"ik needs exactly 3 free joints, this chain has {self.nf} (free={self.free})")
         pose = np.asarray(pose, dtype=float)
-        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        if pose.shape != (3,) or not np.isfinite(pose).all():
             raise ValueError(f"pose must be 3 finite numbers (x, y, phi), got {pose}")
         guess = self._check("qf_guess", qf_guess)
-        seg_len = np.hypot(self.segments[:, 0], self.segments[:, 1])
-        alpha = np.arctan2(self.segments[:, 1], self.segments[:, 0])
+        seg_len, alpha, scale = self._seg_len, self._seg_angle, self._scale
         l0, l1 = float(seg_len[0]), float(seg_len[1])
-        scale = float(self.chain.lengths.sum())
         if min(l0, l1) <= 1e-12 * scale:
             raise IKError(f"merged segment length is zero ({seg_len[:2]}) for locked={self.locked}: "
                           "the position does not depend on one free joint")
@@ -232,14 +276,15 @@ class LockedChain:
             th1 = beta0 + g - alpha[1]
             cand = np.array([th0, th1 - th0, theta2 - th1])
             cand = guess + _wrap(cand - guess)
-            dist = float(np.linalg.norm(cand - guess))
+            diff = cand - guess
+            dist = math.sqrt(float(diff.dot(diff)))  # what np.linalg.norm computes for a vector
             if dist < best_dist:
                 best, best_dist = cand, dist
         assert best is not None
         return self._polish(pose, best)
 
     def _residual(self, pose: np.ndarray, qf: np.ndarray) -> np.ndarray:
-        err = pose - self.fk(qf)
+        err = pose - self._fk(qf)
         err[2] = float(_wrap(err[2]))
         return err
 
@@ -250,7 +295,7 @@ class LockedChain:
             if norm <= _POLISH_TOL:
                 break
             try:
-                step = np.linalg.solve(self.jacobian(qf), err)
+                step = np.linalg.solve(self._jacobian(qf), err)
             except np.linalg.LinAlgError:
                 break
             trial = qf + step
@@ -259,7 +304,7 @@ class LockedChain:
             if not trial_norm < norm:
                 break
             qf, err, norm = trial, trial_err, trial_norm
-        if norm > _ACCEPT_TOL * max(1.0, float(self.chain.lengths.sum())):
+        if norm > _ACCEPT_TOL * max(1.0, self._scale):
             raise IKError(f"ik did not converge for pose {pose}: residual {norm:.3g}")
         return qf
 
@@ -273,19 +318,20 @@ class LockedChain:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(qf, qfd, qfdd) for tip (pose, vel, acc): qfd = J^-1 vel, qfdd = J^-1 (acc - Jdot qfd).
 
-        Raises ``IKError`` when cond(J) exceeds ``max_condition`` (near a singularity).
+        Raises ``IKError`` near a singularity: when the Frobenius condition number of J
+        (``condition_estimate_3x3``, between cond_2(J) and 3 cond_2(J)) exceeds ``max_condition``.
         """
         vel = np.asarray(vel, dtype=float)
         acc = np.asarray(acc, dtype=float)
         for name, v in (("vel", vel), ("acc", acc)):
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
+            if v.shape != (3,) or not np.isfinite(v).all():
                 raise ValueError(f"{name} must be 3 finite numbers, got {v}")
         qf = self.ik(pose, qf_guess)
-        jac = self.jacobian(qf)
-        cond = float(np.linalg.cond(jac))
+        jac = self._jacobian(qf)
+        cond = condition_estimate_3x3(jac)
         if not cond <= max_condition:
-            raise IKError(f"Jacobian near singular at qf={qf}: condition number {cond:.3g} "
+            raise IKError(f"Jacobian near singular at qf={qf}: condition number (Frobenius) {cond:.3g} "
                           f"> max_condition {max_condition:.3g}")
         qfd = np.linalg.solve(jac, vel)
-        qfdd = np.linalg.solve(jac, acc - self.jacobian_dot(qf, qfd) @ qfd)
+        qfdd = np.linalg.solve(jac, acc - self._jacobian_dot(qf, qfd) @ qfd)
         return qf, qfd, qfdd

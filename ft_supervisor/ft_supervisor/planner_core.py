@@ -17,6 +17,7 @@ and the supervisor's mode of step - 2 (docs/ARCHITECTURE.md). Per phase of the l
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -43,15 +44,26 @@ class PlannerCore:
         self._poly_locked: dict[int, float] = {}
         self._last = kinematics.nominal(0.0)[0]
         self.problem = ""  # why the planner could not follow the path (empty while it can)
+        self._ref_tau = float("nan")
+        self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
         return self.kin.path(tau)
 
+    def _reference(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``path(tau)``, kept for the last tau asked: tracking needs it twice per step (inverse
+        kinematics and the desired state's end-effector reference), holding and recovery ask for the
+        same target path time over many steps. The arrays are shared: read them, do not modify them."""
+        if self._ref is None or tau != self._ref_tau:
+            self._ref = self.kin.path(tau)
+            self._ref_tau = tau
+        return self._ref
+
     def desired(self, step: int, sample: JointSample, mode: SupervisorOutput) -> DesiredState:
         t = step * self.dt_s
         controlled = mode.active.copy()
-        idx = [int(i) for i in np.flatnonzero(controlled)]
+        idx = controlled.nonzero()[0].tolist()
         locked = self.kin.locked_angles(mode, sample.position)
         zeros = np.zeros(self.n)
         if mode.safe_stop:
@@ -88,7 +100,7 @@ class PlannerCore:
             self._last = q
             return self._out(step, q, qd, qdd, controlled, mode.target_path_time_s)
         tau = t - mode.path_time_offset_s
-        pose, vel, acc = self.kin.path(tau)
+        pose, vel, acc = self._reference(tau)
         try:
             q, qd, qdd = self.kin.track(pose, vel, acc, idx, locked, self._last)
         except ValueError as exc:
@@ -114,7 +126,7 @@ class PlannerCore:
         dt = self.dt_s
         t0 = mode.emergency_end_step * dt
         duration = (mode.recovery_end_step - mode.emergency_end_step) * dt
-        pose, vel, acc = self.kin.path(mode.target_path_time_s)
+        pose, vel, acc = self._reference(mode.target_path_time_s)
         q1, qd1, qdd1 = self.kin.track(pose, vel, acc, idx, locked, sample.position)
         q0 = sample.position[idx] + sample.velocity[idx] * dt
         self._poly = QuinticSegment(
@@ -125,8 +137,8 @@ class PlannerCore:
 
     def _out(self, step: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, controlled: np.ndarray,
              tau: float) -> DesiredState:
-        if np.isfinite(tau):
-            pose, vel, acc = self.kin.path(tau)
+        if math.isfinite(tau):
+            pose, vel, acc = self._reference(tau)
         else:
             pose = vel = acc = np.full(3, np.nan)
         return DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)

@@ -83,10 +83,10 @@ class SerialPlannerKinematics:
         return q.copy(), qd.copy(), qdd.copy()
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.chain.ee_derivatives(*self._joint_motion(tau))
+        return self.chain.ee_derivatives(*self._joint_motion(tau), validate=False)
 
     def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
-        return {int(j): float(q[j]) for j in np.flatnonzero(mode.failed)}
+        return {j: float(q[j]) for j in mode.failed.nonzero()[0].tolist()}
 
     def _chain_for(self, locked: Mapping[int, float]) -> LockedChain:
         key = tuple(sorted(locked.items()))
