@@ -95,8 +95,7 @@ def test_report_from_log_equals_run_summary(gain1_fast, tmp_path):
     assert main(["report", str(gain1_fast / "run.mcap"), "--out", str(tmp_path), "--no-figures"]) == 0
     a = json.loads((gain1_fast / "summary.json").read_text())
     b = json.loads((tmp_path / "summary.json").read_text())
-    a.pop("wall_time_s"), b.pop("wall_time_s")
-    assert a == b
+    assert a == b  # wall time and runner come from the log's run record
 
 
 def test_rejoin_strategy_meets_the_path_on_the_original_clock(tmp_path):

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ft_bringup.run_log import StepWriter, open_run_log
+from ft_bringup.run_log import RUN_METADATA, StepWriter, open_run_log
 from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
 from ft_msgs_py.topics import DIAGNOSTICS_PERIOD_STEPS
@@ -92,19 +92,27 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
             mode_prev, desired, cmd_prev = mode, desired_next, cmd
             if progress is not None and k % report_every == 0:
                 progress(k, steps, mode.stage.name)
+        wall = time.perf_counter() - t_start
+        if writer is not None:
+            writer.add_metadata(RUN_METADATA, {"runner": "direct", "wall_time_s": repr(wall)})
     finally:
         if writer is not None:
             writer.close()
-    wall = time.perf_counter() - t_start
     return SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason)
 
 
 def stderr_progress(label: str) -> Progress:
+    """Progress on stderr: one updating line on a terminal, a line per 10 % otherwise."""
+    tty = sys.stderr.isatty()
+
     def show(k: int, steps: int, stage: str) -> None:
-        print(f"\r{label}: {100 * k / steps:5.1f} %  step {k}/{steps}  stage {stage:<9}", end="",
-              file=sys.stderr, flush=True)
-        if k + max(1, steps // 10) > steps:
-            print(file=sys.stderr)
+        text = f"{label}: {100 * k / steps:5.1f} %  step {k}/{steps}  stage {stage:<9}"
+        if tty:
+            print(f"\r{text}", end="", file=sys.stderr, flush=True)
+            if k + max(1, steps // 10) > steps:
+                print(file=sys.stderr)
+        else:
+            print(text, file=sys.stderr, flush=True)
 
     return show
 

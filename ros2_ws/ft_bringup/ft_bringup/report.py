@@ -20,13 +20,17 @@ LOG_NAME = "run.mcap"
 
 
 def write_run_outputs(out_dir: str | Path, scenario: Mapping[str, Any] | None = None,
-                      wall_time_s: float | None = None, runner: str = "direct", figures: bool = True,
+                      wall_time_s: float | None = None, runner: str | None = None, figures: bool = True,
                       log_path: str | Path | None = None) -> dict[str, Any]:
     """Write summary.json, scenario.yaml and figures/ into ``out_dir`` from its run.mcap (or ``log_path``);
-    returns the summary. ``scenario`` defaults to the one embedded in the log."""
+    returns the summary. ``scenario`` defaults to the one embedded in the log; runner and wall time to the
+    log's ``ft_run`` record when the log has one."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rec = load_run(log_path if log_path is not None else out / LOG_NAME)
+    if wall_time_s is None and "wall_time_s" in rec.run_info:
+        wall_time_s = float(rec.run_info["wall_time_s"])
+    runner = runner or rec.run_info.get("runner", "unknown")
     summary = compute_summary(rec, wall_time_s, runner)
     dump_scenario(scenario if scenario is not None else rec.scenario, out / "scenario.yaml")
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

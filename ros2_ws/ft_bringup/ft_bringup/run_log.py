@@ -24,6 +24,7 @@ from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 
 SCENARIO_KEY = "scenario_yaml"
+RUN_METADATA = "ft_run"  # metadata record written at the end of a run: runner, wall_time_s
 
 
 def topic_specs() -> list[TopicSpec]:
