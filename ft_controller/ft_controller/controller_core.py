@@ -8,8 +8,9 @@ of that erroneous model.
 
 First step after a detection: the mode of detection step k_d reaches the controller at step k_d + 1,
 but the planner sees it only from step k_d + 2 (docs/ARCHITECTURE.md), so desired k_d + 1 still follows
-the pre-failure plan. For that one step the controller holds the measured position (zero desired
-velocity and acceleration), as the planner does from the next step on.
+the pre-failure plan. For that one step the controller takes the measured state as its reference
+(position and velocity, zero acceleration: no feedback action), and the planner's stage II reference
+starts from that state on the next step.
 
 Integral term: e is integrated by the rectangle rule, int_k = int_{k-1} + e_k dt. It is reset to zero
 whenever the controlled set, the set of joints treated as locked or the recovery stage changes (when
@@ -66,8 +67,7 @@ class ControllerCore:
         if mode.safe_stop:
             return np.zeros(self.n)
         if mode.detected_step >= 0 and desired.step <= mode.detected_step + 1:
-            zeros = np.zeros(self.n)
-            desired = replace(desired, position=q.copy(), velocity=zeros, acceleration=zeros)
+            desired = replace(desired, position=q.copy(), velocity=qd.copy(), acceleration=np.zeros(self.n))
         failed = mode.failed.nonzero()[0]
         locked = {int(j): float(q[j]) for j in failed} if self.locks_failed_joints else {}
         controlled = tuple(mode.active.nonzero()[0].tolist())

@@ -148,7 +148,7 @@ SCHEMA: dict[str, Any] = {
         "emergency_s": F("float", 0.1, check=_positive),
         "recovery_s": F("float", 0.5, check=_positive),
         "rejoin_lead_s": F("float", 0.0, check=_nonneg),
-        "emergency_reference": F("str", "hold", choices=("hold",)),
+        "emergency_reference": F("str", "hold", choices=("hold", "decelerate")),
         "min_active_set_condition": F("float", 50.0, check=_positive),
     },
     "brake": {

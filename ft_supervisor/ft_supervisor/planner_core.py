@@ -5,7 +5,8 @@ and the supervisor's mode of step - 2 (docs/ARCHITECTURE.md). Per phase of the l
 (steps k_d detected, k_e emergency end, k_r recovery end, all known from the mode):
 
 - no failure known: the nominal 4-5-6 joint motion (the original path, path time tau = t);
-- k_d < step < k_e (stage II): hold the controlled joints where they were, zero velocity;
+- k_d < step < k_e (stage II): ``recovery.emergency_reference``: 'hold' the controlled joints where
+  they were (zero velocity), or 'decelerate' them to rest smoothly by the emergency end;
 - k_e <= step < k_r (stage III): a polynomial in the controlled joint space from the state measured
   one step before k_e (position extrapolated one step, velocity as measured, acceleration 0) to the
   joint state that puts the end effector on the path at the mode's target path time, with the path's
@@ -28,16 +29,23 @@ from ft_msgs_py.samples import JointSample
 from ft_supervisor.planner_kinematics import PlannerKinematics, build_planner_kinematics
 from ft_supervisor.trajectories import QuinticSegment
 
+EMERGENCY_REFERENCES = ("hold", "decelerate")
+
 
 class PlannerCore:
     """One planner per run. ``path(tau)`` is the original end-effector path (also used by reports)."""
 
-    def __init__(self, kinematics: PlannerKinematics, dt_s: float) -> None:
+    def __init__(self, kinematics: PlannerKinematics, dt_s: float, emergency_reference: str = "hold") -> None:
+        if emergency_reference not in EMERGENCY_REFERENCES:
+            raise ValueError(f"recovery.emergency_reference: one of {EMERGENCY_REFERENCES} "
+                             f"(got {emergency_reference!r})")
         self.kin = kinematics
         self.n = kinematics.n
         self.dt_s = dt_s
+        self.emergency_reference = emergency_reference
         self._hold_for = -1
         self._hold = np.zeros(self.n)
+        self._stop: QuinticSegment | None = None
         self._poly_for = -1
         self._poly: QuinticSegment | None = None
         self._poly_idx: list[int] = []
@@ -77,12 +85,16 @@ class PlannerCore:
         k_d, k_e, k_r = mode.detected_step, mode.emergency_end_step, mode.recovery_end_step
         if step < k_e:
             if self._hold_for != k_d:
-                self._hold = sample.position.copy()
+                self._plan_emergency(step, sample, k_e)
                 self._hold_for = k_d
-            q = self._hold.copy()
+            if self._stop is not None:
+                q, qd, qdd = self._stop.evaluate(t)
+                q, qd, qdd = q.copy(), qd.copy(), qdd.copy()
+            else:
+                q, qd, qdd = self._hold.copy(), zeros, zeros
             for j, a in locked.items():
-                q[j] = a
-            return self._out(step, q, zeros, zeros, controlled, mode.target_path_time_s)
+                q[j], qd[j], qdd[j] = a, 0.0, 0.0
+            return self._out(step, q, qd, qdd, controlled, mode.target_path_time_s)
         if step < k_r:
             if self._poly_for != k_d:
                 try:
@@ -121,6 +133,21 @@ class PlannerCore:
             q[j] = a
         return self._out(step, q, zeros, zeros, controlled, float("nan"))
 
+    def _plan_emergency(self, step: int, sample: JointSample, k_e: int) -> None:
+        """Stage II reference from the state measured one step before ``step``: 'hold' keeps that
+        position; 'decelerate' brings every joint to rest by the emergency end with a 4-5-6 polynomial
+        from (position extrapolated one step, measured velocity, zero acceleration) to rest, covering half
+        the distance the joint would coast."""
+        dt = self.dt_s
+        self._hold = sample.position.copy()
+        self._stop = None
+        if self.emergency_reference == "decelerate" and k_e > step:
+            duration = (k_e - step) * dt
+            p0 = sample.position + sample.velocity * dt
+            v0 = sample.velocity.copy()
+            z = np.zeros(self.n)
+            self._stop = QuinticSegment(step * dt, duration, p0, v0, z, p0 + 0.5 * v0 * duration, z, z)
+
     def _plan_recovery(self, sample: JointSample, mode: SupervisorOutput, idx: list[int],
                        locked: dict[int, float]) -> None:
         dt = self.dt_s
@@ -146,4 +173,5 @@ class PlannerCore:
 
 def build_planner_core(scenario: Mapping[str, Any]) -> PlannerCore:
     """The planner of a validated scenario."""
-    return PlannerCore(build_planner_kinematics(scenario), scenario["run"]["dt_s"])
+    return PlannerCore(build_planner_kinematics(scenario), scenario["run"]["dt_s"],
+                       scenario["recovery"]["emergency_reference"])
