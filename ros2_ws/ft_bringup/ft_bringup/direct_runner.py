@@ -72,7 +72,8 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         cmd_prev = np.zeros(n)
         report_every = max(1, steps // 10)
         for k in range(steps + 1):
-            sample = sim.sample()
+            if k > 0:  # step 0's sample is the one the planner's desired 0 came from (one sensor draw a step)
+                sample = sim.sample()
             truth = sim.truth()
             cmd = ctl.compute(sample, desired, mode_prev)
             mode = sup.update(sample, truth, cmd_prev)
