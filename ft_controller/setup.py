@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer='ft-manipulator maintainers',
     maintainer_email='maintainers@ft-manipulator.invalid',
-    description='Computed-torque + PID controller with its own (erroneous) model, torque distribution, controller node.',
+    description=(
+        'Computed-torque + PID controller with its own (erroneous) model, torque distribution, '
+        'controller node.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

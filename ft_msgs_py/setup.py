@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer='ft-manipulator maintainers',
     maintainer_email='maintainers@ft-manipulator.invalid',
-    description='The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage and event codes, message <-> numpy conversions.',
+    description=(
+        'The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage '
+        'and event codes, message <-> numpy conversions.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

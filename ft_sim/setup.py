@@ -15,7 +15,10 @@ setup(
     zip_safe=True,
     maintainer='ft-manipulator maintainers',
     maintainer_email='maintainers@ft-manipulator.invalid',
-    description='Plant simulator of the fault-tolerant manipulators: URDF models, Pinocchio dynamics, actuator, fault, brake and sensor models, simulator node.',
+    description=(
+        'Plant simulator of the fault-tolerant manipulators: URDF models, Pinocchio dynamics, '
+        'actuator, fault, brake and sensor models, simulator node.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

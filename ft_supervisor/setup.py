@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer='ft-manipulator maintainers',
     maintainer_email='maintainers@ft-manipulator.invalid',
-    description='Fault detection, the recovery state machine, trajectory planning and inverse kinematics; supervisor and planner nodes.',
+    description=(
+        'Fault detection, the recovery state machine, trajectory planning and inverse kinematics; '
+        'supervisor and planner nodes.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,1 +1,3 @@
-"""Computed-torque + PID controller with its own (erroneous) model, torque distribution, controller node."""
+"""Computed-torque + PID controller with its own (erroneous) model, torque distribution, controller
+node.
+"""

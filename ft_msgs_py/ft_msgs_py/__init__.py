@@ -1,1 +1,3 @@
-"""The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage and event codes, message <-> numpy conversions."""
+"""The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage and event
+codes, message <-> numpy conversions.
+"""

@@ -1,1 +1,3 @@
-"""Plant simulator of the fault-tolerant manipulators: URDF models, Pinocchio dynamics, actuator, fault, brake and sensor models, simulator node."""
+"""Plant simulator of the fault-tolerant manipulators: URDF models, Pinocchio dynamics, actuator,
+fault, brake and sensor models, simulator node.
+"""

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
 from ft_msgs_py.codes import ActuatorHealth
 
 FAULT_KINDS = ("full", "partial")

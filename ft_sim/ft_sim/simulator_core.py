@@ -7,8 +7,8 @@ and required locks).
 
 NaN guard: a command that is not n finite numbers never reaches the plant. The simulator records
 an ``INVALID_COMMAND`` event and goes to a safe stop: every joint is braked to a standstill at once
-and held (an ideal holding brake: the plant is no longer integrated, its velocities read 0). ``safe_stop(reason)`` does the same
-for a lost peer.
+and held (an ideal holding brake: the plant is no longer integrated, its velocities read 0).
+``safe_stop(reason)`` does the same for a lost peer.
 """
 
 from __future__ import annotations

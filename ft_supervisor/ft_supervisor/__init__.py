@@ -1,1 +1,3 @@
-"""Fault detection, the recovery state machine, trajectory planning and inverse kinematics; supervisor and planner nodes."""
+"""Fault detection, the recovery state machine, trajectory planning and inverse kinematics; supervisor
+and planner nodes.
+"""

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from ft_bringup import node_common, process_tools
+from ft_bringup import process_tools
 from ft_bringup.bag import read_messages
 from ft_bringup.cli import main as ft_main
 from ft_bringup.player import Player, ReplayError, load_replay_log
+from ft_msgs_py import node_common
 from ft_msgs_py import topics as T
 
 SHORT = ["--set", "run.duration_s=0.5", "--set", "faults.0.time_s=0.2"]

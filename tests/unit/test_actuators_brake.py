@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+
 from ft_msgs_py.codes import ActuatorHealth
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.brake import BrakeModel

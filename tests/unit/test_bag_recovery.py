@@ -12,10 +12,11 @@ import time
 from pathlib import Path
 
 import pytest
-from ft_bringup.bag import BagWriter, TopicSpec, bag_info, decode, read_messages, serialize, tools
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
+
+from ft_bringup.bag import BagWriter, TopicSpec, bag_info, decode, read_messages, serialize, tools
 
 SYNC_PERIOD_S = 0.3
 BASE_NS = 5_000_000_000

@@ -12,6 +12,15 @@ import pytest
 import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.serialization import deserialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
 from ft_bringup.bag import (
     BagWriter,
     TopicSpec,
@@ -23,14 +32,6 @@ from ft_bringup.bag import (
     serialize,
     tools,
 )
-from geometry_msgs.msg import PoseStamped
-from mcap_ros2.decoder import DecoderFactory
-from rclpy.serialization import deserialize_message
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
 
 TOPICS = {
     '/joint_states': 'sensor_msgs/msg/JointState',

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+
 from ft_sim.robot_model import RobotDynamics
 from ft_sim.urdf import PlanarLink, planar_chain_urdf
 

@@ -6,6 +6,7 @@ asserted bound 7e-7, about 10x above.
 """
 
 import numpy as np
+
 from ft_sim.actuators import ActuatorBank
 from ft_sim.serial_plant import SerialPlant
 from ft_sim.serial_robot import serial_dynamics

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from ft_sim.fivebar import (
     PAPER_Q0_ACTIVE_DEG,
     PAPER_QF_ACTIVE_DEG,

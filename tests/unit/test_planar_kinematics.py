@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from ft_supervisor.planar_kinematics import IKError, LockedChain, PlanarChain
 
 PAPER_LENGTHS = (1.0, 1.0, 1.0, 1.0)

@@ -6,6 +6,7 @@ stated bounds elsewhere.
 
 import numpy as np
 import pytest
+
 from ft_msgs_py.codes import ActuatorHealth
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.integrators import rk4_second_order

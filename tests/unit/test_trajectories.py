@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from ft_supervisor.trajectories import Poly456Trajectory, QuinticSegment, s456
 
 

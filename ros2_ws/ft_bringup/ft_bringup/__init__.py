@@ -1,1 +1,2 @@
-"""Scenarios, the direct and graph runners, the ft command line, MCAP recorder and player."""
+"""Scenarios, the direct and graph runners, the ft command line, MCAP recorder and player.
+"""

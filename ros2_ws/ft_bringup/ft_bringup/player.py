@@ -214,7 +214,7 @@ class Player:
     """Publishes a ReplayLog on a node; ``run`` blocks until done or ``stop.requested``."""
 
     def __init__(self, node: Any, log: ReplayLog, *, rate: float = 1.0, progress: bool = True) -> None:
-        from ft_bringup.bag.msgdefs import message_class  # noqa: PLC0415
+        from ft_msgs_py.message_types import message_class  # noqa: PLC0415
 
         if not rate > 0.0:
             raise ReplayError(f"--rate: expected a number > 0, got {rate!r}")
@@ -375,7 +375,7 @@ def run_replay(args: argparse.Namespace) -> int:
     if log.truncated and not args.quiet:
         print(f"ft replay: {log.path}: no footer (writer killed?): replaying the {len(log.messages)} "
               "messages that read back", file=sys.stderr)
-    from ft_bringup import node_common  # noqa: PLC0415
+    from ft_msgs_py import node_common  # noqa: PLC0415
 
     stop = node_common.StopRequest().install()
     context = node_common.init_context([], domain_id=args.domain_id)

@@ -9,13 +9,13 @@ written in the referring file, package-qualified).
 from __future__ import annotations
 
 import functools
-import importlib
 import json
 import os
 import re
 import sys
 from pathlib import Path
-from typing import Any
+
+from ft_msgs_py.message_types import message_class, split_type_name  # noqa: F401 (re-exported)
 
 DELIMITER = '=' * 80 + '\n'
 # Field types at the start of a line, as rosbag2's LocalMessageDefinitionSource matches them.
@@ -24,16 +24,6 @@ PRIMITIVE_TYPES = frozenset({
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
     'uint32', 'int64', 'uint64', 'string',
 })
-_NAME = r'[a-zA-Z][a-zA-Z0-9_]*'
-_TYPE_NAME = re.compile(rf'^({_NAME})/(?:({_NAME})/)?({_NAME})$')
-
-
-def split_type_name(type_name: str) -> tuple[str, str, str]:
-    """'sensor_msgs/msg/JointState' or 'sensor_msgs/JointState' -> ('sensor_msgs', 'msg', 'JointState')."""
-    match = _TYPE_NAME.match(type_name) if isinstance(type_name, str) else None
-    if match is None:
-        raise ValueError(f'type_name: expected "pkg/msg/Type", got {type_name!r}')
-    return match.group(1), match.group(2) or 'msg', match.group(3)
 
 
 def _share_roots() -> list[Path]:
@@ -106,12 +96,3 @@ def type_hash(type_name: str) -> str:
     raise ValueError(f'type {type_name!r}: no hash for {full} in its type description file')
 
 
-@functools.cache
-def message_class(type_name: str) -> Any:
-    """The rclpy message class for ``type_name`` (imported from ``pkg.msg``)."""
-    pkg, ns, name = split_type_name(type_name)
-    try:
-        module = importlib.import_module(f'{pkg}.{ns}')
-        return getattr(module, name)
-    except (ImportError, AttributeError) as exc:
-        raise ValueError(f'type {type_name!r}: cannot import {pkg}.{ns}.{name} ({exc})') from exc

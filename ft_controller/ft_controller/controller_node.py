@@ -1,0 +1,79 @@
+"""The controller node: computed torque + PID on ``/joint_states``, one command per step.
+
+Step k: with sample k (``/joint_states``), desired k (``/ft/desired_state``, sent by the planner during
+step k-1; desired 0 before step 0) and mode k-1 (``/ft/supervisor/mode``; mode -1 is the supervisor's
+initial mode, known from the scenario) it publishes ``/effort_controller/commands`` k: a plain
+Float64MultiArray of n torques [N m] in joint order, as ros2_control's JointGroupEffortController takes
+it. Inputs may arrive in any order; they are joined by step.
+
+Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+from rclpy.context import Context
+
+from ft_controller.controller_core import build_controller_core
+from ft_msgs_py import convert, node_common
+from ft_msgs_py import topics as T
+from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode, normalize_sample
+
+
+class ControllerNode(LockstepNode):
+    """``ControllerCore`` in the lockstep graph."""
+
+    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+        super().__init__(T.CONTROLLER_NODE, context, scenario)
+        self.core = build_controller_core(self.scenario)
+        self.samples: StepBuffer = StepBuffer(T.JOINT_STATES)
+        self.desired: StepBuffer = StepBuffer(T.DESIRED_STATE)
+        self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
+        self.modes.put(-1, initial_mode(self.scenario))
+        self.pub_command = self.contract_publisher(T.COMMANDS)
+        self.contract_subscription(T.JOINT_STATES, self._on_joint_states)
+        self.contract_subscription(T.DESIRED_STATE, self._on_desired, raw=True)
+        self.contract_subscription(T.SUPERVISOR_MODE, self._on_mode, raw=True)
+
+    def _on_joint_states(self, msg: Any) -> None:
+        sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
+        if not self.samples.put(sample.step, sample):
+            self.ignore(T.JOINT_STATES, sample.step)
+        self._advance()
+
+    def _on_desired(self, cdr: bytes) -> None:
+        msg = self.array_message(cdr, T.DESIRED_STATE)
+        if msg is None:
+            return
+        desired = convert.msg_to_desired(msg, self.n)
+        if not self.desired.put(desired.step, desired):
+            self.ignore(T.DESIRED_STATE, desired.step)
+        self._advance()
+
+    def _on_mode(self, cdr: bytes) -> None:
+        msg = self.array_message(cdr, T.SUPERVISOR_MODE)
+        if msg is None:
+            return
+        mode = convert.msg_to_mode(msg, self.n)
+        if not self.modes.put(mode.step, mode):
+            self.ignore(T.SUPERVISOR_MODE, mode.step)
+        self._advance()
+
+    def _advance(self) -> None:
+        k = self.next_step
+        while self.samples.has(k) and self.desired.has(k) and self.modes.has(k - 1):
+            tau = self.core.compute(self.samples.pop(k), self.desired.pop(k), self.modes.pop(k - 1))
+            self.pub_command.publish(convert.command_to_msg(tau))
+            k = self.next_step = k + 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry ``ft_controller_node --ros-args --params-file FILE``."""
+    return node_common.run_nodes(lambda ctx: [ControllerNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,277 @@
+"""The lockstep protocol of the graph (docs/ARCHITECTURE.md, docs/GRAPH.md): who publishes and
+subscribes what, the per-step input joins of each node, and the helpers every node shell shares.
+
+Step k (t_k = k dt):
+1. simulator publishes /clock t_k, /joint_states k, /ft/fault_truth k, /ft/ee_pose k;
+2. controller: sample k + desired k + mode k-1 -> /effort_controller/commands k;
+3. supervisor: sample k + truth k + command k-1 -> /ft/supervisor/mode k (+ /diagnostics, /ft/events);
+4. planner: sample k + mode k-1 -> /ft/desired_state k+1 (on sample 0 it first publishes desired 0);
+5. simulator: once it holds command k, mode k and desired k+1 it integrates [t_k, t_{k+1}) with
+   command k under mode k-1 and publishes step k+1.
+Mode -1 is the supervisor's initial mode, known to every node from the scenario (``initial_mode``);
+command -1 is zero. Messages with a step (JointState stamps, mode, desired, truth) are matched by step;
+commands carry none (ros2_control's plain Float64MultiArray), so the i-th command received is command i.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+import numpy as np
+
+from ft_msgs_py import node_common
+from ft_msgs_py import topics as T
+from ft_msgs_py.codes import Strategy
+from ft_msgs_py.layouts import SupervisorOutput
+from ft_msgs_py.message_types import message_class
+from ft_msgs_py.samples import JointSample
+
+V = TypeVar("V")
+
+#: The node names of a full graph, in start order.
+GRAPH_NODES = (T.SIMULATOR_NODE, T.CONTROLLER_NODE, T.SUPERVISOR_NODE, T.PLANNER_NODE, T.RECORDER_NODE)
+#: The four lockstep nodes (a graph without recorder is still a complete run).
+LOCKSTEP_NODES = GRAPH_NODES[:4]
+
+
+@dataclass(frozen=True)
+class Endpoints:
+    """Topics a node publishes and subscribes to (the recorder subscribes to every topic)."""
+
+    publishes: tuple[str, ...]
+    subscribes: tuple[str, ...]
+
+
+CONTRACT: dict[str, Endpoints] = {
+    T.SIMULATOR_NODE: Endpoints(
+        (T.CLOCK, T.JOINT_STATES, T.FAULT_TRUTH, T.EE_POSE, T.EVENTS, T.DIAGNOSTICS),
+        (T.COMMANDS, T.SUPERVISOR_MODE, T.DESIRED_STATE),
+    ),
+    T.CONTROLLER_NODE: Endpoints((T.COMMANDS,), (T.JOINT_STATES, T.DESIRED_STATE, T.SUPERVISOR_MODE)),
+    T.SUPERVISOR_NODE: Endpoints((T.SUPERVISOR_MODE, T.DIAGNOSTICS, T.EVENTS),
+                                 (T.JOINT_STATES, T.FAULT_TRUTH, T.COMMANDS)),
+    T.PLANNER_NODE: Endpoints((T.DESIRED_STATE,), (T.JOINT_STATES, T.SUPERVISOR_MODE)),
+    T.RECORDER_NODE: Endpoints((), tuple(t.name for t in T.TOPICS)),
+}
+
+#: Topics whose matching readiness does not wait for (the status topics: nobody's step depends on them).
+NOT_AWAITED = frozenset({T.CLOCK, T.EVENTS, T.DIAGNOSTICS})
+
+
+def check_graph_nodes(graph_nodes: Iterable[str]) -> list[str]:
+    """Validate a ``graph_nodes`` parameter: known names, the four lockstep nodes present."""
+    names = [n for n in graph_nodes if n]
+    unknown = [n for n in names if n not in CONTRACT]
+    if unknown:
+        raise ValueError(f"graph_nodes: unknown node(s) {unknown} (known: {list(CONTRACT)})")
+    missing = [n for n in LOCKSTEP_NODES if n not in names]
+    if missing:
+        raise ValueError(f"graph_nodes: the lockstep needs {missing} too (got {names})")
+    return names
+
+
+def subscribers_of(topic: str, graph_nodes: Iterable[str]) -> int:
+    """How many nodes of the graph subscribe to ``topic``."""
+    return sum(1 for n in graph_nodes if topic in CONTRACT[n].subscribes)
+
+
+def publishers_of(topic: str, graph_nodes: Iterable[str]) -> int:
+    """How many nodes of the graph publish ``topic``."""
+    return sum(1 for n in graph_nodes if topic in CONTRACT[n].publishes)
+
+
+def expected_subscribers(topic: str, graph_nodes: Iterable[str]) -> int:
+    """Matched subscriptions a publisher of ``topic`` waits for before it is ready."""
+    return 0 if topic in NOT_AWAITED else subscribers_of(topic, graph_nodes)
+
+
+def expected_publishers(topic: str, graph_nodes: Iterable[str]) -> int:
+    """Matched publishers a subscription to ``topic`` waits for before it is ready."""
+    return 0 if topic in NOT_AWAITED else publishers_of(topic, graph_nodes)
+
+
+def initial_mode(scenario: Mapping[str, Any]) -> SupervisorOutput:
+    """Mode -1: ``SupervisorCore.initial_mode()`` as ``build_supervisor_core`` makes it (no failure,
+    the trajectory's joints active, unit weights). Tested equal to the supervisor's own."""
+    names = scenario["robot"]["joint_names"]
+    active = np.array([j in scenario["trajectory"]["joints"] for j in names])
+    return SupervisorOutput.initial(len(names), Strategy.from_name(scenario["recovery"]["strategy"]), active)
+
+
+def normalize_sample(sample: JointSample, dt_s: float) -> JointSample:
+    """The sample as the simulator core made it: time_s = step * dt (the stamp's ns rounding undone)."""
+    sample.time_s = sample.step * dt_s
+    return sample
+
+
+_U32 = struct.Struct("<I")
+
+
+@dataclass
+class ArrayMessage:
+    """Stands in for a std_msgs/Float64MultiArray in ``ft_msgs_py.convert.msg_to_*`` (they read ``data``)."""
+
+    data: np.ndarray
+
+
+def float64_multiarray_data(cdr: bytes) -> np.ndarray:
+    """The ``data`` of a serialized std_msgs/Float64MultiArray (CDR little endian, as rclpy publishes
+    it), without building the layout's Python objects: about 6 us instead of 20 to 40 us for
+    ``deserialize_message`` of a labelled layout. Raises ValueError on anything else."""
+
+    def align(pos: int, n: int) -> int:  # CDR alignment is relative to the body (after 4 bytes)
+        return 4 + ((pos - 4 + n - 1) // n) * n
+
+    try:
+        if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
+            raise ValueError("not a little-endian CDR message")
+        pos = 4
+        (dims,) = _U32.unpack_from(cdr, pos)
+        pos += 4
+        for _ in range(dims):
+            (length,) = _U32.unpack_from(cdr, pos)
+            pos = align(pos + 4 + length, 4) + 8  # label, then size and stride
+        pos = align(pos, 4) + 4  # data_offset
+        (count,) = _U32.unpack_from(cdr, pos)
+        pos = align(pos + 4, 8)
+        if pos + 8 * count > len(cdr):
+            raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
+        return np.frombuffer(cdr, "<f8", count, pos).copy()
+    except (struct.error, ValueError) as exc:
+        raise ValueError(f"not a serialized std_msgs/Float64MultiArray ({exc})") from None
+
+
+class StepBuffer(Generic[V]):
+    """Values keyed by step; ``pop`` consumes one, values of steps already consumed are refused."""
+
+    def __init__(self, what: str) -> None:
+        self.what = what
+        self._values: dict[int, V] = {}
+        self.consumed_below = -(2**62)
+
+    def put(self, step: int, value: V) -> bool:
+        """Store ``value`` for ``step``; False (ignored) if that step was consumed already or is held."""
+        if step < self.consumed_below or step in self._values:
+            return False
+        self._values[step] = value
+        return True
+
+    def has(self, step: int) -> bool:
+        return step in self._values
+
+    def pop(self, step: int) -> V:
+        value = self._values.pop(step)
+        self.consumed_below = max(self.consumed_below, step + 1)
+        for s in [s for s in self._values if s < self.consumed_below]:
+            del self._values[s]
+        return value
+
+    def steps(self) -> list[int]:
+        return sorted(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
+class CountedBuffer(Generic[V]):
+    """Values without a step (commands): the i-th ``put`` is value i (i from 0)."""
+
+    def __init__(self, what: str) -> None:
+        self.what = what
+        self.received = 0
+        self._values: dict[int, V] = {}
+
+    def put(self, value: V) -> int:
+        index = self.received
+        self._values[index] = value
+        self.received += 1
+        return index
+
+    def has(self, index: int) -> bool:
+        return index in self._values
+
+    def pop(self, index: int) -> V:
+        value = self._values.pop(index)
+        for i in [i for i in self._values if i < index]:
+            del self._values[i]
+        return value
+
+
+@dataclass
+class StepTiming:
+    """Wall-time bookkeeping of the simulator's loop (for progress and ``ft bench``)."""
+
+    start_wall: float = 0.0
+    end_wall: float = 0.0
+    steps: int = 0
+
+    @property
+    def loop_wall_s(self) -> float:
+        return max(0.0, self.end_wall - self.start_wall)
+
+
+class LockstepNode(node_common.GraphNode):
+    """Base of the four lockstep nodes: parameters, the scenario, contract endpoints with readiness.
+
+    Parameters (all nodes): ``scenario_file`` (the resolved scenario YAML, required unless a scenario
+    is passed in), ``graph_nodes`` (the nodes of this graph; readiness waits for their endpoints),
+    ``extra_subscribers`` (outside subscriptions each contract publisher also waits for, default 0: a
+    test's observer), ``use_sim_time`` (true in every shipped parameter file).
+    """
+
+    def __init__(self, name: str, context: Any, scenario: Mapping[str, Any] | None = None) -> None:
+        super().__init__(name, context=context)
+        scenario_file = str(self.param("scenario_file", ""))
+        self.graph_nodes = check_graph_nodes(self.param("graph_nodes", list(GRAPH_NODES)))
+        if scenario is None:
+            if not scenario_file:
+                raise ValueError(f"{name}: parameter scenario_file is empty (path to the scenario YAML)")
+            from ft_msgs_py.scenario import load_scenario
+
+            scenario = load_scenario(scenario_file, [])
+        self.scenario = scenario
+        if not self.get_parameter("use_sim_time").value:
+            self.get_logger().warning("use_sim_time is false: the graph's nodes are meant to run on /clock")
+        self.joint_names = list(scenario["robot"]["joint_names"])
+        self.n = len(self.joint_names)
+        self.dt_s = float(scenario["run"]["dt_s"])
+        self.extra_subscribers = int(self.param("extra_subscribers", 0))
+        if self.extra_subscribers < 0:
+            raise ValueError(f"extra_subscribers: must be >= 0 (got {self.extra_subscribers})")
+        self.readiness = node_common.Readiness(self)
+        self.next_step = 0
+
+    def contract_publisher(self, topic: str):  # noqa: ANN201
+        """A publisher of a contract topic; readiness waits for its subscribers in the graph plus
+        ``extra_subscribers`` outside ones (not on /clock)."""
+        info = T.TOPIC_BY_NAME[topic]
+        pub = self.create_publisher(message_class(info.type_name), topic, info.qos)
+        extra = 0 if topic == T.CLOCK else self.extra_subscribers
+        self.readiness.expect_publisher(pub, expected_subscribers(topic, self.graph_nodes) + extra)
+        return pub
+
+    def contract_subscription(self, topic: str, callback: Any, raw: bool = False):  # noqa: ANN201
+        """A subscription to a contract topic (``raw``: the callback gets the CDR bytes)."""
+        info = T.TOPIC_BY_NAME[topic]
+        sub = self.create_subscription(message_class(info.type_name), topic, callback, info.qos, raw=raw)
+        self.readiness.expect_subscription(sub, expected_publishers(topic, self.graph_nodes))
+        return sub
+
+    def array_message(self, cdr: bytes, topic: str) -> ArrayMessage | None:
+        """A raw Float64MultiArray as ``ArrayMessage`` for ``convert``; None (logged) if malformed."""
+        try:
+            return ArrayMessage(float64_multiarray_data(cdr))
+        except ValueError as exc:
+            self.get_logger().error(f"{topic}: dropped a message: {exc}", throttle_duration_sec=1.0)
+            return None
+
+    def ignore(self, what: str, step: int) -> None:
+        """A message for a step already consumed (a duplicate, or an outside publisher)."""
+        self.get_logger().warning(f"ignored {what} for step {step} (now at step {self.next_step})",
+                                  throttle_duration_sec=1.0)
+
+    def tick(self) -> None:
+        self.readiness.poll()

@@ -1,0 +1,287 @@
+"""Shared helpers of the graph's nodes: context and signal handling, the executor loop, readiness.
+
+Every node process runs ``run_nodes``: a private ``rclpy.Context`` initialised from the command line
+(``--ros-args --params-file ...``) with rclpy's own signal handlers disabled; SIGINT and SIGTERM only
+set a flag, the loop notices it within one ``spin_once`` timeout, destroys the nodes, shuts the context
+down and returns 0. A node ends the process earlier by setting ``finished`` / ``exit_code``.
+
+Readiness (the graph's ReadyToTest): a node is ready once each of its publishers is matched with at
+least the subscriptions the graph contract expects, and each of its subscriptions with at least one
+publisher; it then publishes its name once on ``READY_TOPIC`` (reliable, transient local, so late
+joiners see it). The simulator starts step 0 only when every node of ``graph_nodes`` reported ready.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from types import FrameType
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from std_msgs.msg import String
+
+#: Readiness reports of the graph's nodes (std_msgs/String, data = node name).
+READY_TOPIC = "/ft/graph/ready"
+READY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=32,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: Exit codes of the node processes and of ``ft run --runner graph``.
+EXIT_OK = 0
+EXIT_PEER_TIMEOUT = 3  # a peer stopped answering: safe brake, run aborted
+EXIT_STARTUP_TIMEOUT = 4  # the graph never became ready
+EXIT_ERROR = 5  # an exception in a node (bad parameter, core error)
+
+#: spin_once timeout [s wall]: the longest a SIGINT/SIGTERM waits to be noticed.
+SPIN_TIMEOUT_S = 0.05
+#: Period [s wall] of the nodes' ``tick()`` (peer timeouts, readiness) in the executor loop.
+TICK_PERIOD_S = 0.01
+
+
+class StopRequest:
+    """Set by SIGINT/SIGTERM (``install``); the executor loops poll it."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, object] = {}
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
+
+    def _handler(self, signum: int, _frame: FrameType | None) -> None:
+        self.signum = signum
+
+    def install(self) -> StopRequest:
+        """Take over SIGINT and SIGTERM (main thread only; elsewhere a no-op: only ``signum`` works)."""
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def restore(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)  # type: ignore[arg-type]
+        self._previous.clear()
+
+
+def init_context(args: Sequence[str] | None = None, domain_id: int | None = None) -> Context:
+    """A fresh, initialised ``Context`` (``args`` may hold ``--ros-args ...``); no rclpy signal handlers."""
+    context = Context()
+    rclpy.init(args=list(args) if args is not None else None, context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    return context
+
+
+def make_executor(context: Context, kind: str = "events") -> Executor:
+    """``events``: rclpy's EventsExecutor (driven by ``spin_once`` only); ``single``: SingleThreaded."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"executor: expected 'events' or 'single', got {kind!r}")
+
+
+def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float,
+               stop: StopRequest | None = None, spin_timeout_s: float = SPIN_TIMEOUT_S) -> bool:
+    """Spin until ``predicate()`` is true (returns True), ``timeout_s`` wall passed or a stop request."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if (stop is not None and stop.requested) or time.monotonic() >= deadline:
+            return predicate()
+        executor.spin_once(timeout_sec=spin_timeout_s)
+    return True
+
+
+@dataclass
+class Expectation:
+    """What one endpoint needs to be matched: a publisher with >= ``count`` subscriptions, or a
+    subscription with >= ``count`` publishers."""
+
+    endpoint: Publisher | Subscription
+    count: int
+    topic: str
+
+    def matched(self) -> int:
+        if isinstance(self.endpoint, Publisher):
+            return self.endpoint.get_subscription_count()
+        return self.endpoint.get_publisher_count()
+
+    def met(self) -> bool:
+        return self.matched() >= self.count
+
+
+@dataclass
+class Readiness:
+    """A node's readiness gate: expectations on its endpoints, then one report on ``READY_TOPIC``."""
+
+    node: Node
+    expectations: list[Expectation] = field(default_factory=list)
+    reported: bool = False
+    publisher: Publisher | None = None
+
+    def expect_publisher(self, pub: Publisher, subscribers: int) -> None:
+        if subscribers > 0:
+            self.expectations.append(Expectation(pub, subscribers, pub.topic_name))
+
+    def expect_subscription(self, sub: Subscription, publishers: int = 1) -> None:
+        if publishers > 0:
+            self.expectations.append(Expectation(sub, publishers, sub.topic_name))
+
+    def unmet(self) -> list[str]:
+        return [f"{e.topic} ({e.matched()}/{e.count})" for e in self.expectations if not e.met()]
+
+    def poll(self) -> bool:
+        """True once every expectation is met; reports readiness (once) at that moment."""
+        if self.reported:
+            return True
+        if self.unmet():
+            return False
+        if self.publisher is None:
+            self.publisher = self.node.create_publisher(String, READY_TOPIC, READY_QOS)
+        self.publisher.publish(String(data=self.node.get_name()))
+        self.reported = True
+        return True
+
+
+class ReadyListener:
+    """Collects the names reported on ``READY_TOPIC`` (the graph's ReadyToTest)."""
+
+    def __init__(self, node: Node) -> None:
+        self.names: set[str] = set()
+        self.sub = node.create_subscription(String, READY_TOPIC, self._on_ready, READY_QOS)
+
+    def _on_ready(self, msg: String) -> None:
+        self.names.add(msg.data)
+
+    def missing(self, required: Iterable[str]) -> list[str]:
+        return sorted(set(required) - self.names)
+
+
+class GraphNode(Node):
+    """Base of the graph's nodes: ``finished``/``exit_code`` end the process; ``tick()`` runs every
+    ``TICK_PERIOD_S`` from the executor loop (timeouts, readiness polling)."""
+
+    def __init__(self, name: str, *, context: Context, **kwargs: object) -> None:
+        super().__init__(name, context=context, **kwargs)  # type: ignore[arg-type]
+        self.finished = False
+        self.exit_code = EXIT_OK
+
+    def tick(self) -> None:
+        """Called by the executor loop every TICK_PERIOD_S (override)."""
+
+    def draining(self, since_stop_s: float) -> bool:
+        """After a stop request: True while the node still needs to spin (a recorder draining)."""
+        return False
+
+    def flush_publishers(self, timeout_s: float = 1.0) -> None:
+        """Wait (bounded) until every reliable subscriber acknowledged what this node published."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        for pub in list(self.publishers):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            except Exception:  # noqa: BLE001 -- best effort publishers, destroyed handles
+                pass
+
+    def close(self) -> None:
+        """Release what the node holds (files) before it is destroyed (override)."""
+
+    def finish(self, exit_code: int = EXIT_OK) -> None:
+        self.finished = True
+        self.exit_code = exit_code
+
+    def param(self, name: str, default: object) -> object:
+        """Declare (if needed) and read one parameter."""
+        if not self.has_parameter(name):
+            from rcl_interfaces.msg import ParameterDescriptor
+
+            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True))
+        value = self.get_parameter(name).value
+        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if value is None or (default is not None and type(value) is not type(default)
+                             and not (isinstance(default, list) and isinstance(value, list | tuple))):
+            raise ValueError(f"parameter {name}: expected {type(default).__name__}, got {value!r}")
+        return value
+
+
+def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] | None = None, *,
+              executor_kind: str = "events", finish_when: str = "any") -> int:
+    """The main loop of a node process: returns the exit code (0 on SIGINT/SIGTERM).
+
+    ``build(context)`` makes the nodes; ``finish_when``: ``any`` = end when one node finished (the
+    largest exit code wins), ``never`` = only on a signal.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    stop = StopRequest().install()
+    context = init_context(argv)
+    nodes: list[GraphNode] = []
+    executor: Executor | None = None
+    code = EXIT_OK
+    try:
+        nodes = build(context)
+        executor = make_executor(context, executor_kind)
+        for node in nodes:
+            executor.add_node(node)
+        next_tick = 0.0
+        while not stop.requested:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            now = time.monotonic()
+            if now >= next_tick:  # timeouts and readiness need no finer grain than TICK_PERIOD_S
+                next_tick = now + TICK_PERIOD_S
+                for node in nodes:
+                    node.tick()
+            if finish_when == "any" and any(n.finished for n in nodes):
+                code = max(n.exit_code for n in nodes if n.finished)
+                break
+        stopped_at = time.monotonic()
+        while any(n.draining(time.monotonic() - stopped_at) for n in nodes):
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        for node in nodes:
+            node.flush_publishers()
+    except Exception as exc:  # noqa: BLE001 -- report, then exit non-zero
+        import traceback
+        from pathlib import Path
+
+        if not isinstance(exc, ValueError):  # bad input says it all in one line; a bug needs the trace
+            traceback.print_exc()
+        print(f"{Path(argv[0]).name}: error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
+        code = EXIT_ERROR
+    finally:
+        for node in nodes:
+            try:
+                node.close()
+            except Exception as exc:  # noqa: BLE001
+                print(f"[{node.get_name()}] close failed: {exc}", file=sys.stderr, flush=True)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        if context.ok():
+            context.try_shutdown()
+        # the handlers stay: a second SIGINT/SIGTERM during the interpreter's exit must not turn exit 0
+        # into a KeyboardInterrupt or a death by signal
+    return code

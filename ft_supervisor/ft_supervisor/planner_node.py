@@ -1,0 +1,69 @@
+"""The planner node: the desired joint state one step ahead.
+
+Step k: with sample k (``/joint_states``) and mode k-1 (``/ft/supervisor/mode``; mode -1 is the
+supervisor's initial mode, known from the scenario) it publishes ``/ft/desired_state`` for step k+1
+(the nominal 4-5-6 motion, the emergency hold, the recovery polynomial, or the disabled robot's path).
+On sample 0 it first publishes desired 0 (``desired(0, sample0, mode -1)``), then desired 1.
+
+Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+from rclpy.context import Context
+
+from ft_msgs_py import convert, node_common
+from ft_msgs_py import topics as T
+from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode, normalize_sample
+from ft_supervisor.planner_core import build_planner_core
+
+
+class PlannerNode(LockstepNode):
+    """``PlannerCore`` in the lockstep graph."""
+
+    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+        super().__init__(T.PLANNER_NODE, context, scenario)
+        self.core = build_planner_core(self.scenario)
+        self.samples: StepBuffer = StepBuffer(T.JOINT_STATES)
+        self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
+        self.modes.put(-1, initial_mode(self.scenario))
+        self.pub_desired = self.contract_publisher(T.DESIRED_STATE)
+        self.contract_subscription(T.JOINT_STATES, self._on_joint_states)
+        self.contract_subscription(T.SUPERVISOR_MODE, self._on_mode, raw=True)
+
+    def _on_joint_states(self, msg: Any) -> None:
+        sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
+        if not self.samples.put(sample.step, sample):
+            self.ignore(T.JOINT_STATES, sample.step)
+        self._advance()
+
+    def _on_mode(self, cdr: bytes) -> None:
+        msg = self.array_message(cdr, T.SUPERVISOR_MODE)
+        if msg is None:
+            return
+        mode = convert.msg_to_mode(msg, self.n)
+        if not self.modes.put(mode.step, mode):
+            self.ignore(T.SUPERVISOR_MODE, mode.step)
+        self._advance()
+
+    def _advance(self) -> None:
+        k = self.next_step
+        while self.samples.has(k) and self.modes.has(k - 1):
+            sample, mode = self.samples.pop(k), self.modes.pop(k - 1)
+            if k == 0:
+                self.pub_desired.publish(convert.desired_to_msg(self.core.desired(0, sample, mode)))
+            self.pub_desired.publish(convert.desired_to_msg(self.core.desired(k + 1, sample, mode)))
+            k = self.next_step = k + 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry ``ft_planner_node --ros-args --params-file FILE``."""
+    return node_common.run_nodes(lambda ctx: [PlannerNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""The supervisor node: failure detection, the recovery stages, the brake and active-set commands.
+
+Step k: with sample k (``/joint_states``), truth k (``/ft/fault_truth``) and command k-1
+(``/effort_controller/commands``; zero before step 0) it publishes ``/ft/supervisor/mode`` k, the
+decision that carries the brake and lock commands, the active set and torque weights and the recovery
+stage and timeline (the planner's recovery polynomial starts from it). It also publishes each event
+on ``/ft/events`` and ``/diagnostics`` (per-joint actuator health and the current stage) whenever the
+stage or a health changes and every ``topics.DIAGNOSTICS_PERIOD_STEPS`` steps. The mode of step k
+applies to the simulator and the controller from step k+1 and to the planner's desired state from
+step k+2 (docs/ARCHITECTURE.md).
+
+Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from rclpy.context import Context
+
+from ft_msgs_py import convert, node_common
+from ft_msgs_py import topics as T
+from ft_msgs_py.lockstep import CountedBuffer, LockstepNode, StepBuffer, normalize_sample
+from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
+
+
+class SupervisorNode(LockstepNode):
+    """``SupervisorCore`` in the lockstep graph."""
+
+    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+        super().__init__(T.SUPERVISOR_NODE, context, scenario)
+        self.core = build_supervisor_core(self.scenario)
+        self.dt_ns = convert.step_time_ns(1, self.dt_s)
+        self.samples: StepBuffer = StepBuffer(T.JOINT_STATES)
+        self.truths: StepBuffer = StepBuffer(T.FAULT_TRUTH)
+        self.commands: CountedBuffer = CountedBuffer(T.COMMANDS)
+        self.pub_mode = self.contract_publisher(T.SUPERVISOR_MODE)
+        self.pub_diag = self.contract_publisher(T.DIAGNOSTICS)
+        self.pub_events = self.contract_publisher(T.EVENTS)
+        self.contract_subscription(T.JOINT_STATES, self._on_joint_states)
+        self.contract_subscription(T.FAULT_TRUTH, self._on_truth, raw=True)
+        self.contract_subscription(T.COMMANDS, self._on_command, raw=True)
+
+    def _on_joint_states(self, msg: Any) -> None:
+        sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
+        if not self.samples.put(sample.step, sample):
+            self.ignore(T.JOINT_STATES, sample.step)
+        self._advance()
+
+    def _on_truth(self, cdr: bytes) -> None:
+        msg = self.array_message(cdr, T.FAULT_TRUTH)
+        if msg is None:
+            return
+        truth = convert.msg_to_truth(msg, self.n)
+        if not self.truths.put(truth.step, truth):
+            self.ignore(T.FAULT_TRUTH, truth.step)
+        self._advance()
+
+    def _on_command(self, cdr: bytes) -> None:
+        msg = self.array_message(cdr, T.COMMANDS)
+        self.commands.put(np.full(self.n, np.nan) if msg is None else convert.msg_to_command(msg, self.n))
+        self._advance()
+
+    def _advance(self) -> None:
+        k = self.next_step
+        while self.samples.has(k) and self.truths.has(k) and (k == 0 or self.commands.has(k - 1)):
+            tau_prev = np.zeros(self.n) if k == 0 else self.commands.pop(k - 1)
+            mode = self.core.update(self.samples.pop(k), self.truths.pop(k), tau_prev)
+            self.pub_mode.publish(convert.mode_to_msg(mode))
+            for event in self.core.pop_events():
+                self.pub_events.publish(convert.event_msg(event))
+            if self.core.diagnostics_due(mode, T.DIAGNOSTICS_PERIOD_STEPS):
+                self.pub_diag.publish(convert.diagnostics_msg(k * self.dt_ns, self.joint_names,
+                                                              health_from_mode(mode), mode.stage))
+            k = self.next_step = k + 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry ``ft_supervisor_node --ros-args --params-file FILE``."""
+    return node_common.run_nodes(lambda ctx: [SupervisorNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""The one-process layout: the same nodes in one process on one executor, as a ROS 2 component
+container holds components. They still talk over real DDS topics, so outside nodes can join.
+
+``python -m ft_bringup.composed --ros-args --params-file FILE`` (FILE holds one section per node, as
+``graph_runner`` writes it). The process ends when the simulator finishes (its exit code), or with 0
+on SIGINT/SIGTERM; the recorder drains before the file is closed.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from rclpy.context import Context
+
+from ft_msgs_py import node_common
+from ft_msgs_py import topics as T
+from ft_msgs_py.lockstep import check_graph_nodes
+
+
+def build_nodes(context: Context, graph_nodes: Sequence[str]) -> list[node_common.GraphNode]:
+    """The nodes of ``graph_nodes`` in one context (the simulator last, so the rest are up first)."""
+    from ft_bringup.recorder_node import RecorderNode
+    from ft_controller.controller_node import ControllerNode
+    from ft_sim.simulator_node import SimulatorNode
+    from ft_supervisor.planner_node import PlannerNode
+    from ft_supervisor.supervisor_node import SupervisorNode
+
+    makers = {
+        T.RECORDER_NODE: RecorderNode,
+        T.CONTROLLER_NODE: ControllerNode,
+        T.SUPERVISOR_NODE: SupervisorNode,
+        T.PLANNER_NODE: PlannerNode,
+        T.SIMULATOR_NODE: SimulatorNode,
+    }
+    nodes: list[node_common.GraphNode] = []
+    try:
+        for name in makers:
+            if name in graph_nodes:
+                nodes.append(makers[name](context))
+    except Exception:
+        for node in nodes:
+            node.close()
+            node.destroy_node()
+        raise
+    return nodes
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry of the composed process; the node set is the ``graph_nodes`` parameter of the simulator's
+    section (default: all five)."""
+    argv = list(sys.argv if argv is None else argv)
+
+    def build(context: Context) -> list[node_common.GraphNode]:
+        names = _graph_nodes_from_args(argv)
+        return build_nodes(context, check_graph_nodes(names))
+
+    return node_common.run_nodes(build, argv)
+
+
+def _graph_nodes_from_args(argv: Sequence[str]) -> list[str]:
+    """``graph_nodes`` of the simulator's section of the ``--params-file`` given (default: all five)."""
+    import yaml
+
+    from ft_msgs_py.lockstep import GRAPH_NODES
+
+    args = list(argv)
+    for i, a in enumerate(args[:-1]):
+        if a == "--params-file":
+            data = yaml.safe_load(open(args[i + 1], encoding="utf-8")) or {}
+            for key in (T.SIMULATOR_NODE, f"/{T.SIMULATOR_NODE}", "/**"):
+                params = (data.get(key) or {}).get("ros__parameters") or {}
+                if "graph_nodes" in params:
+                    return list(params["graph_nodes"])
+    return list(GRAPH_NODES)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

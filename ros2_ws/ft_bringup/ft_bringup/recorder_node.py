@@ -1,0 +1,148 @@
+"""The graph's recorder: subscribes to every contract topic with ``raw=True`` and writes the serialized
+bytes, untouched, into a rosbag2-grade MCAP file (``ft_bringup.bag.BagWriter``).
+
+Times: log time = publish time = the recorder's sim clock at reception: the latest sim time it has
+seen, from ``/clock`` and from the stamps of the stamped topics (/joint_states, /ft/ee_pose,
+/diagnostics), read straight from the CDR bytes. That is the rosbag2 ``--use-sim-time`` rule (log time =
+the recorder's /clock at reception) made independent of how late the node's own /clock subscription
+is processed, and it keeps sim time monotonic: a message of step k is never logged before t_k. rclpy's
+EventsExecutor cannot hand out message info (source timestamps), so the publish time repeats it.
+
+Subscriptions keep all history (KEEP_ALL, same reliability and durability as the publishers) so that a
+recorder behind the lockstep loses nothing; the offered QoS written into the channel metadata is the
+publisher's contract profile.
+On SIGINT/SIGTERM the node keeps draining until no message arrived for ``drain_idle_s`` (at most
+``drain_max_s``), then closes the file (summary, footer, rosbag2 metadata).
+
+Parameters: ``output_path`` (required, the .mcap file), ``scenario_file`` (the filled scenario goes into
+the bag's custom data ``scenario_yaml``, as the direct runner writes it),
+``graph_nodes`` (the nodes whose publishers it waits for), ``drain_idle_s`` (0.3 s wall),
+``drain_max_s`` (30 s wall).
+"""
+
+from __future__ import annotations
+
+import copy
+import struct
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rclpy.context import Context
+from rclpy.qos import HistoryPolicy, QoSProfile
+
+from ft_bringup.bag import BagWriter, TopicSpec
+from ft_bringup.bag.qos_yaml import qos_from_rclpy
+from ft_bringup.run_log import scenario_metadata
+from ft_msgs_py import lockstep, node_common
+from ft_msgs_py import topics as T
+from ft_msgs_py.message_types import message_class
+
+NODE_NAME = "ft_recorder"
+#: Topics whose CDR starts with a builtin_interfaces/Time (Clock, or a std_msgs/Header first).
+STAMPED_TOPICS = frozenset({T.CLOCK, T.JOINT_STATES, T.EE_POSE, T.DIAGNOSTICS})
+_TIME = struct.Struct("<iI")
+_TIME_BE = struct.Struct(">iI")
+
+
+def header_stamp_ns(cdr: bytes) -> int:
+    """The leading Time (sec, nanosec) of a CDR message (after the 4-byte encapsulation header) [ns]."""
+    if len(cdr) < 12:
+        raise ValueError(f"CDR message of {len(cdr)} bytes: too short for a leading stamp")
+    sec, nsec = (_TIME if cdr[1] & 1 else _TIME_BE).unpack_from(cdr, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+@dataclass(frozen=True)
+class RecordedTopic:
+    """One topic to record: name, ROS type name ('pkg/msg/Type'), the publisher's QoS, and how many
+    publishers readiness must see (0: do not wait for it)."""
+
+    topic: str
+    type_name: str
+    qos: QoSProfile
+    publishers: int = 1
+
+
+class RecorderNode(node_common.GraphNode):
+    """Raw subscriptions to ``topics`` -> one MCAP file."""
+
+    def __init__(self, context: Context, topics: Sequence[RecordedTopic] | None = None, *,
+                 name: str = NODE_NAME, output_path: str | None = None,
+                 scenario: Mapping[str, Any] | None = None) -> None:
+        super().__init__(name, context=context)
+        path = str(self.param("output_path", output_path or ""))
+        if not path:
+            raise ValueError("output_path: the recorder needs a file path (parameter output_path)")
+        self.drain_idle_s = float(self.param("drain_idle_s", 0.3))
+        self.drain_max_s = float(self.param("drain_max_s", 30.0))
+        scenario_file = str(self.param("scenario_file", ""))
+        graph_nodes = [n for n in self.param("graph_nodes", [""]) if n]
+        if topics is None:
+
+            topics = recorded_topics(graph_nodes)
+        if scenario is None and scenario_file:
+            from ft_msgs_py.scenario import load_scenario
+
+            scenario = load_scenario(scenario_file, [])
+        extra = {"recorder": name} if scenario is None else scenario_metadata(scenario)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        specs = [TopicSpec(t.topic, t.type_name, qos_from_rclpy(t.qos)) for t in topics]
+        self.writer = BagWriter(path, specs, metadata_extra=extra)
+        self.counts: dict[str, int] = {t.topic: 0 for t in topics}
+        self.sim_time_ns = 0
+        self.last_message_wall = time.monotonic()
+        self.readiness = node_common.Readiness(self)
+        self._subs = []
+        for t in topics:
+            qos = copy.copy(t.qos)
+            qos.history = HistoryPolicy.KEEP_ALL  # a recorder behind the lockstep queues, never drops
+            sub = self.create_subscription(message_class(t.type_name), t.topic, self._callback(t.topic), qos,
+                                           raw=True)
+            self._subs.append(sub)
+            self.readiness.expect_subscription(sub, t.publishers)
+
+    def _callback(self, topic: str):  # noqa: ANN202
+        write = self.writer.write
+        counts = self.counts
+        stamped = topic in STAMPED_TOPICS
+
+        def on_message(data: bytes) -> None:
+            if stamped:
+                self.sim_time_ns = max(self.sim_time_ns, header_stamp_ns(data))
+            t = self.sim_time_ns
+            write(topic, data, t, t)
+            counts[topic] += 1
+            self.last_message_wall = time.monotonic()
+
+        return on_message
+
+    def tick(self) -> None:
+        self.readiness.poll()
+
+    def draining(self, since_stop_s: float) -> bool:
+        """Keep spinning after a stop request while messages still arrive."""
+        if self.writer.closed or since_stop_s >= self.drain_max_s:
+            return False
+        return time.monotonic() - self.last_message_wall < self.drain_idle_s
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def recorded_topics(graph_nodes: Iterable[str]) -> list[RecordedTopic]:
+    """The recorder's topic list: every contract topic, in ``topics.TOPICS`` order."""
+    nodes = list(graph_nodes) or list(lockstep.GRAPH_NODES)
+    return [RecordedTopic(t.name, t.type_name, t.qos, lockstep.expected_publishers(t.name, nodes)) for t in T.TOPICS]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry ``ft_recorder_node --ros-args --params-file FILE``."""
+    return node_common.run_nodes(lambda ctx: [RecorderNode(ctx)], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

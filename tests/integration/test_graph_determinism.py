@@ -1,0 +1,94 @@
+"""``ft run S --runner graph`` twice (separate processes, then composed) and ``--runner direct`` once
+give the same /joint_states positions at every step (to 1e-12 rad), and the same run outputs."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ft_bringup import graph_runner
+from ft_bringup.bag import decode, read_messages
+from ft_bringup.direct_runner import run_direct
+from ft_msgs_py import lockstep
+from ft_msgs_py import topics as T
+from ft_msgs_py.convert import stamp_ns
+
+pytestmark = pytest.mark.graph
+
+
+def positions(mcap: Path, dt_ns: int) -> dict[int, np.ndarray]:
+    out: dict[int, np.ndarray] = {}
+    for m in read_messages(mcap, [T.JOINT_STATES]):
+        msg = decode(m.type_name, m.data)
+        step, rem = divmod(stamp_ns(msg.header.stamp), dt_ns)
+        assert rem == 0 and step not in out
+        out[step] = np.asarray(msg.position)
+    return out
+
+
+def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path) -> None:
+    scenario = graph_api.load(graph_api.FAILURE_SCENARIO, graph_api.SHORT_FAILURE)
+    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    steps = round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"])
+    runs = {}
+    for mode in ("separate", "composed"):
+        rc = graph_runner.run_graph(scenario, tmp_path / mode, processes=mode, write_outputs=False,
+                                    peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+        assert rc == 0, mode
+        runs[mode] = positions(tmp_path / mode / "run.mcap", dt_ns)
+    run_direct(scenario, tmp_path / "direct")
+    runs["direct"] = positions(tmp_path / "direct" / "run.mcap", dt_ns)
+    for name, run in runs.items():
+        assert sorted(run) == list(range(steps + 1)), name
+    for name in ("separate", "composed"):
+        worst = max(float(np.max(np.abs(runs[name][k] - runs["direct"][k]))) for k in runs["direct"])
+        assert worst <= 1e-12, (name, worst)
+    # the run moved: the comparison is not between two frozen arms
+    assert float(np.max(np.abs(runs["direct"][steps] - runs["direct"][0]))) > 0.1
+
+
+def test_composed_graph_is_on_real_topics_and_writes_the_outputs(graph_api: Any, tmp_path: Path,
+                                                                  domain_id: int) -> None:
+    """An outside node joins the one-process layout; the run writes what the direct runner writes."""
+    scenario = graph_api.load("serial_nominal", ["run.duration_s=0.3"])
+    observer = graph_api.Observer(domain_id)
+    done = threading.Event()
+    spinner = threading.Thread(target=lambda: observer.spin_until(done.is_set, 300.0), daemon=True)
+    spinner.start()
+    overrides = {n: {"extra_subscribers": 1} for n in lockstep.GRAPH_NODES if n != T.RECORDER_NODE}
+    overrides[T.SIMULATOR_NODE]["wait_for_nodes"] = [graph_api.OBSERVER]
+    try:
+        rc = graph_runner.run_graph(scenario, tmp_path / "g", domain_id=domain_id, processes="composed",
+                                    peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S, node_overrides=overrides)
+    finally:
+        done.set()
+        spinner.join(timeout=10.0)
+        observer.close()
+    assert rc == 0
+    for name in ("run.mcap", "scenario.yaml", "summary.json"):
+        assert (tmp_path / "g" / name).is_file(), name
+    assert (tmp_path / "g" / "figures").is_dir()
+    recorded = [m.data for m in read_messages(tmp_path / "g" / "run.mcap", [T.JOINT_STATES])]
+    assert len(recorded) == 301
+    assert observer.messages[T.JOINT_STATES] == recorded
+
+
+def test_graph_and_direct_agree_with_sensor_noise(graph_api: Any, tmp_path: Path) -> None:
+    """The sensor model draws noise once per sample: both runners must take exactly one sample per
+    step (sample 0 serves the planner's desired 0 and step 0), else their noise streams part."""
+    scenario = graph_api.load("serial_nominal", ["run.duration_s=0.2", "sensors.position_noise_std_rad=0.0001",
+                                                 "sensors.velocity_noise_std_rad_s=0.001"])
+    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    rc = graph_runner.run_graph(scenario, tmp_path / "graph", processes="composed", write_outputs=False,
+                                peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+    assert rc == 0
+    run_direct(scenario, tmp_path / "direct")
+    graph = positions(tmp_path / "graph" / "run.mcap", dt_ns)
+    direct = positions(tmp_path / "direct" / "run.mcap", dt_ns)
+    assert sorted(graph) == sorted(direct)
+    worst = max(float(np.max(np.abs(graph[k] - direct[k]))) for k in direct)
+    assert worst <= 1e-12, worst

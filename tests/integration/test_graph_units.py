@@ -1,0 +1,251 @@
+"""The graph's building blocks: lockstep joins, the contract, parameter files, process tools, and
+every node process exiting 0 on SIGINT and SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from ft_bringup import graph_runner, process_tools
+from ft_msgs_py import lockstep, node_common
+from ft_msgs_py import topics as T
+
+# --- lockstep joins --------------------------------------------------------------------------
+
+
+def test_step_buffer_consumes_each_step_once() -> None:
+    buf: lockstep.StepBuffer[str] = lockstep.StepBuffer("x")
+    assert buf.put(2, "b") and buf.put(1, "a")
+    assert not buf.put(1, "again")  # held already
+    assert buf.pop(1) == "a"
+    assert not buf.put(0, "stale") and not buf.put(1, "stale")  # consumed steps are refused
+    assert buf.has(2) and not buf.has(1)
+    assert buf.pop(2) == "b" and len(buf) == 0
+
+
+def test_counted_buffer_numbers_commands_in_arrival_order() -> None:
+    buf: lockstep.CountedBuffer[int] = lockstep.CountedBuffer("cmd")
+    assert [buf.put(v) for v in (10, 11, 12)] == [0, 1, 2]
+    assert buf.pop(1) == 11
+    assert not buf.has(0) and buf.has(2)
+    with pytest.raises(KeyError):
+        buf.pop(0)
+
+
+def test_contract_matches_the_topic_table() -> None:
+    nodes = list(lockstep.GRAPH_NODES)
+    for info in T.TOPICS:
+        assert info.name in lockstep.CONTRACT[info.publisher].publishes, info.name
+        assert lockstep.subscribers_of(info.name, nodes) >= 1, info.name  # the recorder at least
+    assert lockstep.expected_subscribers(T.JOINT_STATES, nodes) == 4  # controller, supervisor, planner, rec.
+    assert lockstep.expected_subscribers(T.JOINT_STATES, lockstep.LOCKSTEP_NODES) == 3
+    assert lockstep.expected_publishers(T.COMMANDS, nodes) == 1
+    assert lockstep.expected_subscribers(T.CLOCK, nodes) == 0  # not awaited
+    with pytest.raises(ValueError, match="graph_nodes"):
+        lockstep.check_graph_nodes([T.SIMULATOR_NODE, T.CONTROLLER_NODE])
+    with pytest.raises(ValueError, match="unknown"):
+        lockstep.check_graph_nodes([*nodes, "ft_nobody"])
+
+
+@pytest.mark.parametrize("name", ["serial_nominal", "serial_paper_gain1"])
+def test_initial_mode_is_the_supervisors(name: str) -> None:
+    from ft_msgs_py.scenario import load_scenario
+    from ft_supervisor.supervisor_core import build_supervisor_core
+
+    scenario = load_scenario(name, [])
+    ours = lockstep.initial_mode(scenario).to_array()
+    theirs = build_supervisor_core(scenario).initial_mode().to_array()
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_raw_float64_multiarray_decoding_matches_rclpy() -> None:
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from ft_msgs_py import convert
+    from ft_msgs_py.layouts import DesiredState
+    from ft_msgs_py.samples import FaultTruth
+    from ft_msgs_py.scenario import load_scenario
+
+    scenario = load_scenario("serial_paper_gain1", [])
+    n = len(scenario["robot"]["joint_names"])
+    z = np.zeros(n)
+    desired = DesiredState(7, z + 0.1, z - 0.2, z + 1e-300, np.ones(n, bool), 0.007)
+    messages = [
+        convert.mode_to_msg(lockstep.initial_mode(scenario)),  # 16 labelled dims, a NaN
+        convert.desired_to_msg(desired),
+        convert.truth_to_msg(FaultTruth(3, np.array([0, 2, 1, 0]))),
+        convert.command_to_msg(np.array([1.5, -2.25, 3e9, -0.0])),  # no layout at all
+        Float64MultiArray(),
+    ]
+    for msg in messages:
+        cdr = serialize_message(msg)
+        ours = lockstep.float64_multiarray_data(cdr)
+        np.testing.assert_array_equal(ours, np.asarray(deserialize_message(cdr, Float64MultiArray).data))
+        ours[:] = 0.0  # a writable copy, not a view of the bytes
+    mode = convert.msg_to_mode(lockstep.ArrayMessage(lockstep.float64_multiarray_data(
+        serialize_message(messages[0]))), n)
+    np.testing.assert_array_equal(mode.to_array(), lockstep.initial_mode(scenario).to_array())
+    for bad in (b"", b"\x00\x01\x00\x00" + b"\xff" * 12, serialize_message(messages[3])[:-8]):
+        with pytest.raises(ValueError, match="Float64MultiArray"):
+            lockstep.float64_multiarray_data(bad)
+
+
+# --- parameter files ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("node", list(lockstep.GRAPH_NODES))
+def test_shipped_parameter_files(node: str) -> None:
+    data = graph_runner.params_template(node)
+    params = data[node]["ros__parameters"]
+    assert params["use_sim_time"] is True
+    assert params["scenario_file"] == ""
+    assert params["graph_nodes"] == list(lockstep.GRAPH_NODES)
+
+
+def test_run_parameter_files(tmp_path: Path) -> None:
+    nodes = list(lockstep.GRAPH_NODES)
+    paths = graph_runner.write_params(tmp_path, tmp_path / "s.yaml", nodes, mcap_path=tmp_path / "run.mcap",
+                                      timing_file=tmp_path / "t.json",
+                                      overrides={T.SIMULATOR_NODE: {"peer_timeout_s": 0.25}})
+    sim = yaml.safe_load(paths[T.SIMULATOR_NODE].read_text())[T.SIMULATOR_NODE]["ros__parameters"]
+    assert sim["scenario_file"] == str(tmp_path / "s.yaml") and sim["peer_timeout_s"] == 0.25
+    rec = yaml.safe_load(paths[T.RECORDER_NODE].read_text())[T.RECORDER_NODE]["ros__parameters"]
+    assert rec["output_path"] == str(tmp_path / "run.mcap")
+    assert set(yaml.safe_load(paths["all"].read_text())) == set(nodes)
+    with pytest.raises(ValueError, match="mcap_path"):
+        graph_runner.write_params(tmp_path, tmp_path / "s.yaml", nodes, mcap_path=None, timing_file=tmp_path)
+
+
+def test_every_declared_parameter_is_in_the_shipped_file(tmp_path: Path, domain_id: int) -> None:
+    """Build the five nodes in one context from the run's files: no parameter is undocumented."""
+    from ft_bringup.composed import build_nodes
+    from ft_msgs_py.scenario import dump_scenario, load_scenario
+
+    dump_scenario(load_scenario("serial_nominal", ["run.duration_s=0.01"]), tmp_path / "s.yaml")
+    nodes = list(lockstep.GRAPH_NODES)
+    paths = graph_runner.write_params(tmp_path, tmp_path / "s.yaml", nodes, mcap_path=tmp_path / "run.mcap",
+                                      timing_file=tmp_path / "t.json")
+    args = ["x", "--ros-args", "--params-file", str(paths["all"])]
+    context = node_common.init_context(args, domain_id=domain_id)
+    try:
+        built = build_nodes(context, nodes)
+        for node in built:
+            declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+            shipped = set(graph_runner.params_template(node.get_name())[node.get_name()]["ros__parameters"])
+            assert declared <= shipped, (node.get_name(), declared - shipped)
+            assert node.get_parameter("use_sim_time").value is True
+        for node in built:
+            node.close()
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
+# --- process tools --------------------------------------------------------------------------------
+
+IGNORES_SIGINT = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                  "print('up', flush=True); time.sleep(60)")
+
+
+def test_stop_escalates_from_sigint_to_sigterm() -> None:
+    p = process_tools.start_process("stubborn", [sys.executable, "-c", IGNORES_SIGINT])
+    try:
+        deadline_ok = _wait_line(p, "up")
+        assert deadline_ok
+        rc = process_tools.stop_process(p, timeout_s=0.5)
+    finally:
+        if p.running():
+            process_tools.stop_process(p, timeout_s=0.1)
+    assert rc == -signal.SIGTERM
+    assert not p.running()
+
+
+def test_graph_env_is_isolated() -> None:
+    env = process_tools.graph_env(42, base={"ROS_LOCALHOST_ONLY": "1", "PATH": "/bin"})
+    assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert "ROS_LOCALHOST_ONLY" not in env and env["PATH"] == "/bin"
+    with pytest.raises(ValueError, match="domain_id"):
+        process_tools.graph_env(300)
+
+
+def _wait_line(p: process_tools.ManagedProcess, text: str, timeout_s: float = 30.0) -> bool:
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if any(text in line for line in list(p.lines)):
+            return True
+        if not p.running():
+            return False
+        time.sleep(0.05)
+    return False
+
+
+# --- node processes: clean exit on signals -------------------------------------------------------
+
+
+@pytest.fixture
+def node_files(tmp_path: Path) -> dict[str, Path]:
+    from ft_msgs_py.scenario import dump_scenario, load_scenario
+
+    dump_scenario(load_scenario("serial_nominal", ["run.duration_s=0.05"]), tmp_path / "s.yaml")
+    return graph_runner.write_params(tmp_path / "params", tmp_path / "s.yaml", list(lockstep.GRAPH_NODES),
+                                     mcap_path=tmp_path / "run.mcap", timing_file=tmp_path / "t.json")
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize(("node", "sig"), [
+    (T.SIMULATOR_NODE, signal.SIGINT),
+    (T.CONTROLLER_NODE, signal.SIGTERM),
+    (T.SUPERVISOR_NODE, signal.SIGINT),
+    (T.PLANNER_NODE, signal.SIGTERM),
+    (T.RECORDER_NODE, signal.SIGTERM),
+])
+def test_node_exits_zero_on_signal(node: str, sig: int, node_files: dict[str, Path], graph_api: Any,
+                                   domain_id: int) -> None:
+    """Alone, each node waits for its peers; SIGINT/SIGTERM ends it with 0 (the recorder's file is
+    finalized)."""
+    observer = graph_api.Observer(domain_id)
+    argv = process_tools.python_module_argv(graph_runner.NODE_MODULES[node], "--ros-args", "--params-file",
+                                            str(node_files[node]))
+    p = process_tools.start_process(node, argv, env=process_tools.graph_env(domain_id))
+    try:
+        up = observer.spin_until(lambda: node in observer.node.get_node_names() or not p.running(), 60.0)
+        assert up and p.running(), p.output()
+        p.popen.send_signal(sig)
+        rc = p.popen.wait(timeout=20.0)
+    finally:
+        observer.close()
+        process_tools.stop_process(p, timeout_s=5.0)
+    assert rc == 0, p.output()
+    if node == T.RECORDER_NODE:
+        from ft_bringup.bag import bag_info
+
+        assert bag_info(node_files["all"].parent.parent / "run.mcap") is not None
+
+
+def test_node_with_a_bad_parameter_says_which(tmp_path: Path, domain_id: int) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({T.PLANNER_NODE: {"ros__parameters": {"scenario_file": ""}}}))
+    out = subprocess.run(process_tools.python_module_argv(graph_runner.NODE_MODULES[T.PLANNER_NODE],
+                                                          "--ros-args", "--params-file", str(bad)),
+                         capture_output=True, text=True, timeout=60,
+                         env=process_tools.graph_env(domain_id))
+    assert out.returncode == node_common.EXIT_ERROR
+    assert "scenario_file" in out.stderr
+
+
+@pytest.mark.graph
+def test_bare_round_trips_run(domain_id: int) -> None:
+    from ft_bringup.bench import bare_round_trips
+
+    wall = bare_round_trips(200, domain_id=domain_id)
+    assert 0.0 < wall < 60.0
