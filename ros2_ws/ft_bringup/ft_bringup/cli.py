@@ -167,6 +167,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, CliError) as exc:
         print(f"ft {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except ValueError as exc:  # bad arguments found below the CLI (e.g. --domain-id out of range)
+        print(f"ft {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except RuntimeError as exc:  # a graph run that could not start or finish (GraphRunError)
+        print(f"ft {args.command}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"\nft {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

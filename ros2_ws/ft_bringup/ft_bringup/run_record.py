@@ -91,7 +91,7 @@ def load_run(path: str | Path) -> RunRecord:
             data = bytes(msg.data)
             if topic == T.JOINT_STATES:
                 m = deserialize_message(data, JointState)
-                js[int(msg.log_time)] = m
+                js[int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)] = m
             elif topic == T.COMMANDS:
                 cmds.append(np.asarray(deserialize_message(data, Float64MultiArray).data, dtype=float))
             elif topic == T.SUPERVISOR_MODE:
@@ -105,7 +105,8 @@ def load_run(path: str | Path) -> RunRecord:
 
                 from ft_msgs_py.convert import ee_pose_from_msg  # noqa: PLC0415
 
-                ee[int(msg.log_time)] = ee_pose_from_msg(deserialize_message(data, PoseStamped))
+                pose = deserialize_message(data, PoseStamped)
+                ee[int(pose.header.stamp.sec) * 1_000_000_000 + int(pose.header.stamp.nanosec)] = ee_pose_from_msg(pose)
             elif topic == T.EVENTS:
                 import json  # noqa: PLC0415
 
