@@ -64,8 +64,8 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
     summaries: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
     plan: list[tuple[str, str, list[str]]] = [(n, n, list(overrides)) for n in names]
-    for base in ("serial_paper_gain1", "serial_paper_gain2", "serial_gain3"):
-        for lat in LATENCY_SWEEP_S if base != "serial_gain3" else LATENCY_SWEEP_S[:1]:
+    for base in ("serial_paper_gain1", "serial_paper_gain2", "serial_gain3", "serial_model_error_large"):
+        for lat in LATENCY_SWEEP_S if base.startswith("serial_paper") else LATENCY_SWEEP_S[:1]:
             plan.append((f"{base}_latency{int(lat * 1000)}ms", base, [*overrides, f"detection.latency_s={lat}"]))
     plan.append(("serial_gain3_no_failure", "serial_gain3", [*overrides, "faults=[]"]))
     for i, (label, name, sets) in enumerate(plan, 1):
@@ -156,11 +156,16 @@ def claims_table(s: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
             f"{ {k: _fmt(v, ' N m', 3) for k, v in g1['internal_shock_nm'].items()} }",
             "reproduced" if (_max_shock(g1) or 0) > 1.0 else "not reproduced",
             "internal shock > 1 N m at some healthy joint during stages I-II")
-    big = s.get("serial_model_error_large")
+    big, big_fast = s.get("serial_model_error_large"), s.get("serial_model_error_large_latency20ms")
     if big:
+        measured = f"200 ms detection: {_outcome(big)}"
+        verdict = "reproduced" if not big["success"] else "not reproduced"
+        if big_fast:
+            measured += f"; 20 ms detection: {_outcome(big_fast)}"
+            if big_fast["success"] and not big["success"]:
+                verdict = "partly: it fails, but on reachability as with 1 % error; with fast detection it recovers"
         add("5 % CoM + 10 % inertia error: the reconfigured serial robot cannot complete the task", "Sec. 5, Fig. 7",
-            _outcome(big), "reproduced" if not big["success"] else "not reproduced",
-            "the run does not meet the success criterion")
+            measured, verdict, "the run does not meet the success criterion")
     g3, g3_fast, g3_nom = s.get("serial_gain3"), s.get("serial_gain3_latency20ms"), s.get("serial_gain3_no_failure")
     if g3 and g3_fast and g3_nom:
         unstable = not g3_nom["success"] or not g3_fast["success"]
