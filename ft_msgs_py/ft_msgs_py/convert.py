@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 import numpy as np
@@ -209,8 +209,10 @@ def diagnostics_msg(
     hardware_id: str = "ft_manipulator",
     source: str = "ft_supervisor",
     detail: str = "",
+    values: Mapping[str, str] | None = None,
 ) -> DiagnosticArray:
-    """Per-joint actuator health (one status each, named '<source>: actuator <joint>') and the stage."""
+    """Per-joint actuator health (one status each, named '<source>: actuator <joint>') and the stage,
+    with ``values`` as extra key/values of the stage status (e.g. the active set and its condition)."""
     msg = DiagnosticArray()
     msg.header.stamp = time_msg(time_ns)
     statuses = []
@@ -235,7 +237,8 @@ def diagnostics_msg(
             message=detail or stage.name.lower(),
             hardware_id=hardware_id,
             values=[KeyValue(key="stage", value=stage.name),
-                    KeyValue(key="stage_code", value=str(int(stage)))],
+                    KeyValue(key="stage_code", value=str(int(stage)))]
+            + [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()],
         )
     )
     msg.status = statuses

@@ -76,6 +76,16 @@ class SupervisorCore:
         """The mode in force before the first update (step -1)."""
         return self._initial
 
+    def diagnostics_values(self, mode: SupervisorOutput, sample: JointSample) -> dict[str, str]:
+        """Extra /diagnostics key/values of the stage: the active (controlled) joints and, for the
+        five-bar, the condition number of that set at the measured configuration."""
+        active = [self.joint_names[i] for i in np.flatnonzero(mode.active)]
+        out = {"active_joints": ",".join(active)}
+        if self.kind == "fivebar" and self.model is not None:
+            cond = self.model.active_set_condition(sample.position, tuple(int(i) for i in np.flatnonzero(mode.active)))
+            out["active_set_condition"] = f"{cond:.6g}"
+        return out
+
     def diagnostics_due(self, mode: SupervisorOutput, period_steps: int) -> bool:
         """Whether /diagnostics goes out at this mode's step: every ``period_steps`` and whenever the
         stage or an actuator's health changes."""

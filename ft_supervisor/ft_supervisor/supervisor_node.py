@@ -68,13 +68,15 @@ class SupervisorNode(LockstepNode):
         k = self.next_step
         while self.samples.has(k) and self.truths.has(k) and (k == 0 or self.commands.has(k - 1)):
             tau_prev = np.zeros(self.n) if k == 0 else self.commands.pop(k - 1)
-            mode = self.core.update(self.samples.pop(k), self.truths.pop(k), tau_prev)
+            sample = self.samples.pop(k)
+            mode = self.core.update(sample, self.truths.pop(k), tau_prev)
             self.pub_mode.publish(convert.mode_to_msg(mode))
             for event in self.core.pop_events():
                 self.pub_events.publish(convert.event_msg(event))
             if self.core.diagnostics_due(mode, T.DIAGNOSTICS_PERIOD_STEPS):
-                self.pub_diag.publish(convert.diagnostics_msg(k * self.dt_ns, self.joint_names,
-                                                              health_from_mode(mode), mode.stage))
+                self.pub_diag.publish(convert.diagnostics_msg(
+                    k * self.dt_ns, self.joint_names, health_from_mode(mode), mode.stage,
+                    values=self.core.diagnostics_values(mode, sample)))
             k = self.next_step = k + 1
 
 

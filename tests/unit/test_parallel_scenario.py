@@ -133,3 +133,23 @@ def test_switch_into_an_ill_conditioned_set_is_refused():
     assert "supervisor safe stop" in arrays.safe_stop_reason
     k = int(round(6.8 / 0.001))
     assert np.all(arrays.position[k + 2:] == arrays.position[k + 2])  # frozen by the holding brake
+
+
+def test_diagnostics_report_the_active_set_and_its_condition(tmp_path):
+    """/diagnostics carries the active joints and the condition number of that set (five-bar)."""
+    from ft_bringup.bag import decode, read_messages
+
+    scenario = load_scenario("parallel_paper", ["run.duration_s=6.75"])
+    direct_runner.simulate(scenario, tmp_path / "run.mcap")
+    seen = []
+    for m in read_messages(tmp_path / "run.mcap", ["/diagnostics"]):
+        msg = decode(m.type_name, m.data)
+        stage = next(s for s in msg.status if s.name.endswith("recovery stage"))
+        values = {kv.key: kv.value for kv in stage.values}
+        seen.append((m.log_time_ns * 1e-9, values["active_joints"], float(values["active_set_condition"])))
+    before = [v for v in seen if v[0] < 6.7]
+    after = [v for v in seen if v[0] >= 6.7]
+    assert before and after
+    assert all(a == "leg1_phi1,leg1_phi2" for _, a, _ in before)
+    assert all(a == "leg1_phi1,leg2_phi1" for _, a, _ in after)
+    assert all(1.0 <= c < 50.0 for _, _, c in seen)

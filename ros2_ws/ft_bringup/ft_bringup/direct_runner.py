@@ -85,7 +85,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
                 diag = None
                 if sup.diagnostics_due(mode, DIAGNOSTICS_PERIOD_STEPS):
                     diag = convert.diagnostics_msg(k * step_writer.dt_ns, names, health_from_mode(mode),
-                                                   mode.stage)
+                                                   mode.stage, values=sup.diagnostics_values(mode, sample))
                 step_writer.write_step(sample, truth, ee, cmd, mode, desired_next, events, diag)
             if k == steps:
                 break
