@@ -43,6 +43,7 @@ class Event(IntEnum):
     PEER_TIMEOUT = 9
     INVALID_COMMAND = 10
     SAFE_STOP = 11
+    RUN_END = 12  # the last step was answered: which runner, and the lockstep loop's wall time
 
 
 class Strategy(IntEnum):

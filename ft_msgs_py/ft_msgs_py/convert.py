@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from ft_msgs_py.codes import ActuatorHealth, Stage
+from ft_msgs_py.codes import ActuatorHealth, Event, Stage
 from ft_msgs_py.layouts import DesiredState, Layout, SupervisorOutput, desired_layout, supervisor_layout
 from ft_msgs_py.samples import FaultTruth, JointSample
 
@@ -187,6 +187,12 @@ def ee_pose_from_msg(msg: PoseStamped) -> np.ndarray:
 def event_msg(event: dict) -> String:
     """One event as compact JSON: {"step", "time_s", "event", ... free fields}."""
     return String(data=json.dumps(event, sort_keys=True))
+
+
+def run_end_event(step: int, dt_s: float, runner: str, wall_time_s: float) -> dict:
+    """The RUN_END event both runners log after the last step (``ft report`` takes the wall time from it)."""
+    return {"step": int(step), "time_s": round(step * dt_s, 9), "event": Event.RUN_END.name, "source": "simulator",
+            "runner": runner, "wall_time_s": float(wall_time_s)}
 
 
 def msg_to_event(msg: String) -> dict:

@@ -156,6 +156,8 @@ class SimulatorNode(LockstepNode):
         self.complete = True
         self.timing.end_wall = time.perf_counter()
         self.timing.steps = self.num_steps
+        self.pub_events.publish(convert.event_msg(
+            convert.run_end_event(self.num_steps, self.dt_s, "graph", self.timing.loop_wall_s)))
         self._write_timing("complete")
         self.get_logger().info(f"run complete: {self.num_steps} steps in {self.timing.loop_wall_s:.3f} s")
         if not self.hold_at_end:

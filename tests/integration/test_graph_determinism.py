@@ -3,6 +3,7 @@ give the same /joint_states positions at every step (to 1e-12 rad), and the same
 
 from __future__ import annotations
 
+import json
 import threading
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ import pytest
 from ft_bringup import graph_runner
 from ft_bringup.bag import decode, read_messages
 from ft_bringup.direct_runner import run_direct
+from ft_bringup.report import write_run_outputs
 from ft_msgs_py import lockstep
 from ft_msgs_py import topics as T
 from ft_msgs_py.convert import stamp_ns
@@ -75,6 +77,10 @@ def test_composed_graph_is_on_real_topics_and_writes_the_outputs(graph_api: Any,
     recorded = [m.data for m in read_messages(tmp_path / "g" / "run.mcap", [T.JOINT_STATES])]
     assert len(recorded) == 301
     assert observer.messages[T.JOINT_STATES] == recorded
+    # ft report rebuilds the same summary from the log alone (runner and wall time from its RUN_END event)
+    rebuilt = write_run_outputs(tmp_path / "again", figures=False, log_path=tmp_path / "g" / "run.mcap")
+    assert rebuilt == json.loads((tmp_path / "g" / "summary.json").read_text())
+    assert rebuilt["runner"] == "graph" and rebuilt["wall_time_s"] is not None
 
 
 def test_graph_and_direct_agree_with_sensor_noise(graph_api: Any, tmp_path: Path) -> None:

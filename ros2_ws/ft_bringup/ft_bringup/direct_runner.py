@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ft_bringup.run_log import RUN_METADATA, StepWriter, open_run_log
+from ft_bringup.run_log import StepWriter, open_run_log
 from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
 from ft_msgs_py.topics import DIAGNOSTICS_PERIOD_STEPS
@@ -94,8 +94,8 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
             if progress is not None and k % report_every == 0:
                 progress(k, steps, mode.stage.name)
         wall = time.perf_counter() - t_start
-        if writer is not None:
-            writer.add_metadata(RUN_METADATA, {"runner": "direct", "wall_time_s": repr(wall)})
+        if step_writer is not None:
+            step_writer.write_event(convert.run_end_event(steps, dt, "direct", wall))
     finally:
         if writer is not None:
             writer.close()

@@ -24,7 +24,7 @@ def write_run_outputs(out_dir: str | Path, scenario: Mapping[str, Any] | None = 
                       log_path: str | Path | None = None) -> dict[str, Any]:
     """Write summary.json, scenario.yaml and figures/ into ``out_dir`` from its run.mcap (or ``log_path``);
     returns the summary. ``scenario`` defaults to the one embedded in the log; runner and wall time to the
-    log's ``ft_run`` record when the log has one."""
+    log's RUN_END event when the log has one."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rec = load_run(log_path if log_path is not None else out / LOG_NAME)

@@ -24,7 +24,6 @@ from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 
 SCENARIO_KEY = "scenario_yaml"
-RUN_METADATA = "ft_run"  # metadata record written at the end of a run: runner, wall_time_s
 
 
 def topic_specs() -> list[TopicSpec]:
@@ -79,6 +78,11 @@ class StepWriter:
             self._w(T.EVENTS, convert.event_msg(event), t_ns)
         if diagnostics is not None:
             self._w(T.DIAGNOSTICS, diagnostics, t_ns)
+
+    def write_event(self, event: dict[str, Any]) -> None:
+        """One /ft/events message at the event's step."""
+        t_ns = int(event["step"]) * self.dt_ns
+        self._w(T.EVENTS, convert.event_msg(event), t_ns)
 
     def write_initial_desired(self, desired0: DesiredState) -> None:
         """The planner's desired state of step 0 (sent before step 0, logged at t = 0)."""

@@ -18,7 +18,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from ft_bringup.bag.reader import ScanState, scan
 from ft_bringup.bag.writer import EXTRA_METADATA_NAME
-from ft_bringup.run_log import RUN_METADATA, SCENARIO_KEY
+from ft_bringup.run_log import SCENARIO_KEY
 from ft_msgs_py import topics as T
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
 from ft_msgs_py.scenario import ScenarioError, validate_scenario
@@ -50,7 +50,7 @@ class RunRecord:
     desired: np.ndarray
     events: list[dict[str, Any]] = field(default_factory=list)
     complete: bool = True
-    run_info: dict[str, str] = field(default_factory=dict)  # the runner's 'ft_run' record (runner, wall time)
+    run_info: dict[str, Any] = field(default_factory=dict)  # the RUN_END event (runner, wall_time_s), if logged
 
     @property
     def n(self) -> int:
@@ -148,4 +148,4 @@ def load_run(path: str | Path) -> RunRecord:
     expected = int(round(scenario["run"]["duration_s"] / dt)) + 1
     return RunRecord(p, scenario, dt, np.arange(count) * dt, pos, vel, eff, cmd, ee_rows, mode_rows, des_rows,
                      events, complete=count == expected and state.has_footer,
-                     run_info=dict(state.metadata.get(RUN_METADATA, {})))
+                     run_info=next((e for e in events if e.get("event") == "RUN_END"), {}))
