@@ -268,6 +268,53 @@ class LockstepNode(node_common.GraphNode):
             self.get_logger().error(f"{topic}: dropped a message: {exc}", throttle_duration_sec=1.0)
             return None
 
+    # --- inputs joined by step: every node's subscriptions go through these ---------------------
+    def advance(self) -> None:
+        """Compute and publish every step whose inputs are all in (each node's own)."""
+        raise NotImplementedError
+
+    def subscribe_samples(self, buffer: StepBuffer) -> None:
+        """``/joint_states`` into ``buffer`` by step, then ``advance()``."""
+        def on_msg(msg: Any) -> None:
+            from ft_msgs_py import convert
+
+            sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
+            self._keep(buffer, T.JOINT_STATES, sample.step, sample)
+
+        self.contract_subscription(T.JOINT_STATES, on_msg)
+
+    def subscribe_stepped(self, topic: str, buffer: StepBuffer, decode: Any, min_step: int = -1) -> None:
+        """A labelled Float64MultiArray topic (mode, desired state, fault truth; raw CDR) into ``buffer``
+        by the step it carries, decoded by ``decode(msg, n)``; steps below ``min_step`` are not kept."""
+        def on_cdr(cdr: bytes) -> None:
+            msg = self.array_message(cdr, topic)
+            if msg is None:
+                return
+            item = decode(msg, self.n)
+            if item.step >= min_step:
+                self._keep(buffer, topic, item.step, item)
+            else:
+                self.advance()
+
+        self.contract_subscription(topic, on_cdr, raw=True)
+
+    def subscribe_commands(self, buffer: CountedBuffer) -> None:
+        """``/effort_controller/commands`` in arrival order (they carry no step: the i-th is step i). A
+        malformed command still counts, as NaNs, which the simulator core's guard turns into a safe stop."""
+        def on_cdr(cdr: bytes) -> None:
+            from ft_msgs_py import convert
+
+            msg = self.array_message(cdr, T.COMMANDS)
+            buffer.put(np.full(self.n, np.nan) if msg is None else convert.msg_to_command(msg, self.n))
+            self.advance()
+
+        self.contract_subscription(T.COMMANDS, on_cdr, raw=True)
+
+    def _keep(self, buffer: StepBuffer, topic: str, step: int, item: Any) -> None:
+        if not buffer.put(step, item):
+            self.ignore(topic, step)
+        self.advance()
+
     def ignore(self, what: str, step: int) -> None:
         """A message for a step already consumed (a duplicate, or an outside publisher)."""
         self.get_logger().warning(f"ignored {what} for step {step} (now at step {self.next_step})",

@@ -29,7 +29,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rclpy.context import Context
 
 from ft_msgs_py import convert, node_common
@@ -65,9 +64,10 @@ class SimulatorNode(LockstepNode):
         self.commands: CountedBuffer = CountedBuffer(T.COMMANDS)
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
         self.desired: StepBuffer = StepBuffer(T.DESIRED_STATE)
-        self.contract_subscription(T.COMMANDS, self._on_command, raw=True)
-        self.contract_subscription(T.SUPERVISOR_MODE, self._on_mode, raw=True)
-        self.contract_subscription(T.DESIRED_STATE, self._on_desired, raw=True)
+        self.subscribe_commands(self.commands)
+        self.subscribe_stepped(T.SUPERVISOR_MODE, self.modes, convert.msg_to_mode)
+        # desired k+1 is an answer of step k; desired 0 (sent before step 0) is the controller's, not ours
+        self.subscribe_stepped(T.DESIRED_STATE, self.desired, convert.msg_to_desired, min_step=1)
         self.ready = node_common.ReadyListener(self)
         outside = [n for n in self.param("wait_for_nodes", [""]) if n]
         self.peers = [n for n in self.graph_nodes if n != T.SIMULATOR_NODE] + outside
@@ -79,37 +79,11 @@ class SimulatorNode(LockstepNode):
         self.complete = False
         self._last_wait_note = self.created_at
 
-    # --- inputs --------------------------------------------------------------------------------
-    def _on_command(self, cdr: bytes) -> None:
-        msg = self.array_message(cdr, T.COMMANDS)
-        # a malformed command still counts: NaNs, which the core's guard turns into a safe stop
-        tau = np.full(self.n, np.nan) if msg is None else convert.msg_to_command(msg, self.n)
-        self.commands.put(tau)
-        self._advance()
-
-    def _on_mode(self, cdr: bytes) -> None:
-        msg = self.array_message(cdr, T.SUPERVISOR_MODE)
-        if msg is None:
-            return
-        mode = convert.msg_to_mode(msg, self.n)
-        if not self.modes.put(mode.step, mode):
-            self.ignore(T.SUPERVISOR_MODE, mode.step)
-        self._advance()
-
-    def _on_desired(self, cdr: bytes) -> None:
-        msg = self.array_message(cdr, T.DESIRED_STATE)
-        if msg is None:
-            return
-        desired = convert.msg_to_desired(msg, self.n)  # only its step matters here: a token
-        if desired.step > 0 and not self.desired.put(desired.step, True):
-            self.ignore(T.DESIRED_STATE, desired.step)
-        self._advance()
-
     # --- the lockstep ---------------------------------------------------------------------------
     def _answered(self, k: int) -> bool:
         return self.commands.has(k) and self.modes.has(k) and self.desired.has(k + 1)
 
-    def _advance(self) -> None:
+    def advance(self) -> None:
         while self.step_k >= 0 and not self.complete and not self.finished and self._answered(self.step_k):
             k = self.step_k
             cmd = self.commands.pop(k)

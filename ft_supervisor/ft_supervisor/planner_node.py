@@ -18,7 +18,7 @@ from rclpy.context import Context
 
 from ft_msgs_py import convert, node_common
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode, normalize_sample
+from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode
 from ft_supervisor.planner_core import build_planner_core
 
 
@@ -32,25 +32,10 @@ class PlannerNode(LockstepNode):
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
         self.modes.put(-1, initial_mode(self.scenario))
         self.pub_desired = self.contract_publisher(T.DESIRED_STATE)
-        self.contract_subscription(T.JOINT_STATES, self._on_joint_states)
-        self.contract_subscription(T.SUPERVISOR_MODE, self._on_mode, raw=True)
+        self.subscribe_samples(self.samples)
+        self.subscribe_stepped(T.SUPERVISOR_MODE, self.modes, convert.msg_to_mode)
 
-    def _on_joint_states(self, msg: Any) -> None:
-        sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
-        if not self.samples.put(sample.step, sample):
-            self.ignore(T.JOINT_STATES, sample.step)
-        self._advance()
-
-    def _on_mode(self, cdr: bytes) -> None:
-        msg = self.array_message(cdr, T.SUPERVISOR_MODE)
-        if msg is None:
-            return
-        mode = convert.msg_to_mode(msg, self.n)
-        if not self.modes.put(mode.step, mode):
-            self.ignore(T.SUPERVISOR_MODE, mode.step)
-        self._advance()
-
-    def _advance(self) -> None:
+    def advance(self) -> None:
         k = self.next_step
         while self.samples.has(k) and self.modes.has(k - 1):
             sample, mode = self.samples.pop(k), self.modes.pop(k - 1)

@@ -23,7 +23,7 @@ from rclpy.context import Context
 
 from ft_msgs_py import convert, node_common
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import CountedBuffer, LockstepNode, StepBuffer, normalize_sample
+from ft_msgs_py.lockstep import CountedBuffer, LockstepNode, StepBuffer
 from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
 
 
@@ -40,31 +40,11 @@ class SupervisorNode(LockstepNode):
         self.pub_mode = self.contract_publisher(T.SUPERVISOR_MODE)
         self.pub_diag = self.contract_publisher(T.DIAGNOSTICS)
         self.pub_events = self.contract_publisher(T.EVENTS)
-        self.contract_subscription(T.JOINT_STATES, self._on_joint_states)
-        self.contract_subscription(T.FAULT_TRUTH, self._on_truth, raw=True)
-        self.contract_subscription(T.COMMANDS, self._on_command, raw=True)
+        self.subscribe_samples(self.samples)
+        self.subscribe_stepped(T.FAULT_TRUTH, self.truths, convert.msg_to_truth)
+        self.subscribe_commands(self.commands)
 
-    def _on_joint_states(self, msg: Any) -> None:
-        sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
-        if not self.samples.put(sample.step, sample):
-            self.ignore(T.JOINT_STATES, sample.step)
-        self._advance()
-
-    def _on_truth(self, cdr: bytes) -> None:
-        msg = self.array_message(cdr, T.FAULT_TRUTH)
-        if msg is None:
-            return
-        truth = convert.msg_to_truth(msg, self.n)
-        if not self.truths.put(truth.step, truth):
-            self.ignore(T.FAULT_TRUTH, truth.step)
-        self._advance()
-
-    def _on_command(self, cdr: bytes) -> None:
-        msg = self.array_message(cdr, T.COMMANDS)
-        self.commands.put(np.full(self.n, np.nan) if msg is None else convert.msg_to_command(msg, self.n))
-        self._advance()
-
-    def _advance(self) -> None:
+    def advance(self) -> None:
         k = self.next_step
         while self.samples.has(k) and self.truths.has(k) and (k == 0 or self.commands.has(k - 1)):
             tau_prev = np.zeros(self.n) if k == 0 else self.commands.pop(k - 1)

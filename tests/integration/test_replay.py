@@ -123,7 +123,8 @@ def test_replay_republishes_the_logged_bytes(domain_id: int, log_path: Path) -> 
     assert rx.got[T.JOINT_STATES] == js, output
     assert rx.got[T.CLOCK] and rx.got[T.CLOCK][-1] == clock[-1]
     assert is_subsequence(rx.got[T.CLOCK], clock)
-    assert "real-time factor" in output and "3522 msgs" in output
+    total = sum(1 for _ in read_messages(log_path))
+    assert "real-time factor" in output and f"{total} msgs" in output
     # the use_sim_time node's clock stands at a step time of the log (the last, unless the
     # best-effort /clock subscription dropped it)
     assert 0 < rx.sim_ns_at_close <= 500_000_000 and rx.sim_ns_at_close % 1_000_000 == 0
@@ -174,7 +175,7 @@ def test_player_publishers_follow_topics_and_clock(log_path: Path) -> None:
         off = Player(node, load_replay_log(log_path, [T.JOINT_STATES, T.CLOCK], "off"), progress=False)
         assert off.clock == "off" and set(off.publishers) == {T.JOINT_STATES}
         everything = load_replay_log(log_path)
-        assert len(everything.messages) == 3522 and not everything.truncated
+        assert len(everything.messages) == sum(1 for _ in read_messages(log_path)) and not everything.truncated
     finally:
         node.destroy_node()
         context.try_shutdown()
@@ -185,7 +186,7 @@ def test_truncated_log_replays_what_reads_back(log_path: Path, tmp_path: Path) -
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) // 2])
     log = load_replay_log(cut)
-    assert log.truncated and 0 < len(log.messages) < 3522
+    assert log.truncated and 0 < len(log.messages) < sum(1 for _ in read_messages(log_path))
     full = load_replay_log(log_path).messages
     assert log.messages == full[: len(log.messages)]
 
