@@ -10,6 +10,9 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ft_msgs_py</exec_depend>
 
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -11,6 +11,8 @@
   <exec_depend>ft_msgs_py</exec_depend>
   <exec_depend>ft_sim</exec_depend>
 
+  <exec_depend>python3-numpy</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -13,6 +13,10 @@
   <exec_depend>ft_controller</exec_depend>
   <exec_depend>ft_supervisor</exec_depend>
 
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>
