@@ -37,13 +37,15 @@ class ControllerCore:
     """One controller: call ``compute`` once per step with sample k, desired k and mode k-1."""
 
     def __init__(self, model: Manipulator, gains: Gains, dt_s: float, locks_failed_joints: bool,
-                 reset_integral_on_switch: bool = True) -> None:
+                 reset_integral_on_switch: bool = True, distribution_epsilon: np.ndarray | None = None) -> None:
         self.model = model
         self.gains = gains
         self.dt_s = dt_s
         self.n = model.n
         self.locks_failed_joints = locks_failed_joints
         self.reset_integral_on_switch = reset_integral_on_switch
+        # the homogeneous term's epsilon (five-bar, eq. 3); None = no secondary criterion (the paper's case)
+        self._distribute_kw = {} if distribution_epsilon is None else {"epsilon": np.asarray(distribution_epsilon)}
         self.integral = np.zeros(self.n)
         self._signature: tuple | None = None
         self.integral_resets: list[int] = []
@@ -84,7 +86,7 @@ class ControllerCore:
         accel = desired.acceleration[idx] + kv * e_dot + kp * e + ki * self.integral[idx]
         m_c, h_c = self.model.controlled_dynamics(q, qd, controlled, locked)
         tau_c = m_c @ accel + h_c
-        tau = self.model.distribute(tau_c, q, controlled, mode.weights)
+        tau = self.model.distribute(tau_c, q, controlled, mode.weights, **self._distribute_kw)
         tau[failed] = 0.0
         return tau
 
@@ -101,4 +103,5 @@ def build_controller_core(scenario: Mapping[str, Any]) -> ControllerCore:
         scenario["run"]["dt_s"],
         locks_failed_joints=robot["kind"] == "serial",
         reset_integral_on_switch=ctl["reset_integral_on_switch"],
+        distribution_epsilon=ctl["distribution_epsilon_nm"] if robot["kind"] == "fivebar" else None,
     )

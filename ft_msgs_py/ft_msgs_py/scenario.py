@@ -137,6 +137,8 @@ SCHEMA: dict[str, Any] = {
             "mass": F("float", 0.0, check=_error_fraction),
         },
         "reset_integral_on_switch": F("bool", True),
+        # five-bar: epsilon of the homogeneous term (I - G+ G) epsilon of eq. 3, one value per joint [N m]
+        "distribution_epsilon_nm": F("floats", nullable=True),
     },
     "faults": "FAULT_LIST",
     "detection": {
@@ -405,6 +407,12 @@ def _cross_checks(s: dict[str, Any], source: str) -> None:
             raise ScenarioError(
                 f"{source}: trajectory.{key}: needs {len(traj['joints'])} values (got {traj[key]!r})"
             )
+    eps = s["controller"]["distribution_epsilon_nm"]
+    if eps is not None and robot["kind"] != "fivebar":
+        raise ScenarioError(f"{source}: controller.distribution_epsilon_nm: only the five-bar distributes torque "
+                            f"(got {eps!r} for a {robot['kind']} robot)")
+    if eps is not None and len(eps) != n:
+        raise ScenarioError(f"{source}: controller.distribution_epsilon_nm: needs {n} values (got {eps!r})")
     gains = s["controller"]["gains"]
     if isinstance(gains, dict):
         for key in ("kv", "kp", "ki"):

@@ -153,3 +153,27 @@ def test_diagnostics_report_the_active_set_and_its_condition(tmp_path):
     assert all(a == "leg1_phi1,leg1_phi2" for _, a, _ in before)
     assert all(a == "leg1_phi1,leg2_phi1" for _, a, _ in after)
     assert all(1.0 <= c < 50.0 for _, _, c in seen)
+
+
+def test_homogeneous_term_changes_the_split_not_the_generalised_torque():
+    """controller.distribution_epsilon_nm (eq. 3's secondary term) redistributes load among the actuators
+    without changing S^T tau, and a failed actuator still gets exactly 0."""
+    from ft_controller.controller_core import build_controller_core
+    from ft_msgs_py.codes import Strategy
+    from ft_msgs_py.layouts import SupervisorOutput
+    from ft_msgs_py.samples import JointSample
+    from ft_sim.robots import build_manipulator, initial_joint_positions
+
+    base = load_scenario("parallel_paper")
+    eps = load_scenario("parallel_paper", ["controller.distribution_epsilon_nm=[5.0, -3.0, 2.0, 4.0]"])
+    q = initial_joint_positions(base)
+    sample = JointSample(0, 0.0, q, np.zeros(4), np.zeros(4))
+    mode = SupervisorOutput.initial(4, Strategy.FAILURE_POINT, np.array([True, True, False, False]))
+    mode.weights = np.array([1.0, 1.0, 1.0, 0.0])  # leg2_phi2 failed: weight 0
+    desired = build_planner_core(base).desired(0, sample, mode)
+    tau0 = build_controller_core(base).compute(sample, desired, mode)
+    tau1 = build_controller_core(eps).compute(sample, desired, mode)
+    s_map = build_manipulator(base["robot"]).dependent_velocity_map(q, (0, 1))
+    assert np.allclose(s_map.T @ tau0, s_map.T @ tau1, atol=1e-9)
+    assert not np.allclose(tau0, tau1)
+    assert tau0[3] == 0.0 and tau1[3] == 0.0
