@@ -25,21 +25,10 @@ import pinocchio as pin
 
 from ft_sim.actuators import ActuatorBank
 from ft_sim.fivebar import FiveBarModel, leg_kinematics
-from ft_sim.serial_plant import COULOMB_SMOOTHING_RAD_S
+from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, joint_vector
 
 _PROJECTION_TOL_M = 1e-13
 _PROJECTION_MAX_ITER = 8
-
-
-def _vector(name: str, value: object, n: int, nonneg: bool = False) -> np.ndarray:
-    arr = np.array(value, dtype=float).reshape(-1) if np.ndim(value) else np.full(n, float(value))  # type: ignore[arg-type]
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(value)}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite, got {arr}")
-    if nonneg and (arr < 0.0).any():
-        raise ValueError(f"{name} must be >= 0, got {arr}")
-    return arr
 
 
 class FiveBarPlant:
@@ -75,14 +64,14 @@ class FiveBarPlant:
         self.substeps = int(substeps)
         self.actuators = actuators
         self.brake = brake  # kept for interface parity; never used
-        self.viscous_friction = _vector(
+        self.viscous_friction = joint_vector(
             "viscous_friction", 0.0 if viscous_friction is None else viscous_friction, n, nonneg=True
         )
-        self.coulomb_friction = _vector(
+        self.coulomb_friction = joint_vector(
             "coulomb_friction", 0.0 if coulomb_friction is None else coulomb_friction, n, nonneg=True
         )
-        q = _vector("q0", q0, n)
-        qd = _vector("qd0", qd0, n)
+        q = joint_vector("q0", q0, n)
+        qd = joint_vector("qd0", qd0, n)
         closure = float(np.linalg.norm(model.closure(q)))
         if closure > 1e-6:
             raise ValueError(f"q0 = {q} does not close the loop (closure error {closure:.3g} m > 1e-6 m)")

@@ -12,6 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S
 from ft_sim.robot_model import RobotDynamics
 
 
@@ -66,7 +67,7 @@ class SerialManipulator:
         if self._viscous is not None:
             h = h + self._viscous[idx] * qdf
         if self._coulomb is not None:
-            h = h + self._coulomb[idx] * np.tanh(qdf / 1e-3)
+            h = h + self._coulomb[idx] * np.tanh(qdf / COULOMB_SMOOTHING_RAD_S)
         return m, h
 
     def distribute(

@@ -33,22 +33,11 @@ from ft_msgs_py.codes import ActuatorHealth
 from ft_sim.actuators import ActuatorBank
 from ft_sim.brake import BrakeModel
 from ft_sim.integrators import RK4_WEIGHTS, rk4_second_order
+from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, joint_vector
 from ft_sim.robot_model import RobotDynamics
 
-COULOMB_SMOOTHING_RAD_S = 1e-3
 _HEALTHY = int(ActuatorHealth.HEALTHY)
 _LOCKED = int(ActuatorHealth.LOCKED)
-
-
-def _vector(name: str, value: Sequence[float] | np.ndarray, n: int, nonneg: bool = False) -> np.ndarray:
-    arr = np.array(value, dtype=float).reshape(-1) if np.ndim(value) else np.full(n, float(value))
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries, got shape {np.shape(value)}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite, got {arr}")
-    if nonneg and (arr < 0.0).any():
-        raise ValueError(f"{name} must be >= 0, got {arr}")
-    return arr
 
 
 class SerialPlant:
@@ -82,12 +71,12 @@ class SerialPlant:
         self.substeps = int(substeps)
         self.actuators = actuators
         self.brake = brake
-        self.q = _vector("q0", q0, n)
-        self.qd = _vector("qd0", qd0, n)
+        self.q = joint_vector("q0", q0, n)
+        self.qd = joint_vector("qd0", qd0, n)
         visc = 0.0 if viscous_friction is None else viscous_friction
         coul = 0.0 if coulomb_friction is None else coulomb_friction
-        self.viscous_friction = _vector("viscous_friction", visc, n, nonneg=True)  # [N m s/rad]
-        self.coulomb_friction = _vector("coulomb_friction", coul, n, nonneg=True)  # [N m]
+        self.viscous_friction = joint_vector("viscous_friction", visc, n, nonneg=True)  # [N m s/rad]
+        self.coulomb_friction = joint_vector("coulomb_friction", coul, n, nonneg=True)  # [N m]
         self.step_index = 0
         self.locked = np.zeros(n, dtype=bool)
         self.braked = np.zeros(n, dtype=bool)  # brakes that acted over the last interval
