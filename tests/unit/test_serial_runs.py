@@ -63,8 +63,9 @@ def test_stage_times_exact_to_one_step(gain1, gain1_fast):
 def test_paper_latency_refuses_an_unreachable_recovery(gain1):
     """With 200 ms of drift phi3 swings far from its path angle; locked there, the 3-link robot cannot
     reach the failure point: the supervisor must say so and stop safely instead of chasing it."""
-    s = json.loads((gain1 / "summary.json").read_text())
+    s = json.loads((gain1 / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
     assert s["stages"]["recovery_end"] is None
+    assert s["ee_rms_error_after_recovery_m"] is None  # no recovery: null, never NaN
     assert s["safe_stop"] and "unreachable" in s["safe_stop"]
     assert s["success"] is False
     rec = load_run(gain1 / "run.mcap")

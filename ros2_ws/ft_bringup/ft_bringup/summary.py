@@ -14,6 +14,7 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 - ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none).
 - ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
   lasts the whole path).
+- A measure that has no finite value (e.g. the RMS after a recovery that never happened) is null.
 - ``success``: no safe stop, all values finite, both errors within the scenario's ``success`` bounds.
 """
 
@@ -81,8 +82,9 @@ def nominal_twin_effort(scenario: dict[str, Any]) -> np.ndarray:
 
 
 def _round(x: float | None, nd: int = 9) -> float | None:
+    """Rounded for summary.json; None where there is no finite value (JSON has no NaN)."""
     if x is None or not np.isfinite(x):
-        return None if x is None else float(x)
+        return None
     return round(float(x), nd)
 
 
