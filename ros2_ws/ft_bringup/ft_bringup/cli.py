@@ -77,6 +77,9 @@ def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id
         from ft_bringup.graph_runner import run_graph  # noqa: PLC0415
 
         code = run_graph(scenario, out, domain_id=domain_id, processes=processes)
+        if code == EXIT_INTERRUPTED:
+            print(f"ft run: what was recorded before the interruption is in {out}/run.mcap", file=sys.stderr)
+            raise KeyboardInterrupt
         if code != 0:
             print(f"ft run: the graph run failed (exit code {code}); what was recorded is in {out}/run.mcap",
                   file=sys.stderr)
