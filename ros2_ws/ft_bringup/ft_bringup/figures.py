@@ -24,10 +24,16 @@ STAGE_COLOURS = (("failure", "detected", "#f4a6a6", "I"), ("detected", "emergenc
 
 
 def _shade(ax: plt.Axes, rec: RunRecord) -> None:
+    """Stages I-III of every failure as coloured bands; a safe stop as a dotted line."""
     for f in failure_timeline(rec):
         for a, b, colour, _ in STAGE_COLOURS:
             if f[a] is not None and f[b] is not None:
                 ax.axvspan(f[a], f[b], color=colour, alpha=0.5, lw=0)
+    stop = next((e for e in rec.events if e.get("event") == "SAFE_STOP"), None)
+    if stop is not None:
+        ax.axvline(stop["time_s"], color="k", ls=":", lw=1.2)
+        ax.annotate("safe stop", (stop["time_s"], 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                    xytext=(3, -10), textcoords="offset points")
 
 
 def _label(rec: RunRecord) -> str:
