@@ -111,3 +111,13 @@ def test_rejoin_strategy_meets_the_path_on_the_original_clock(tmp_path):
     assert rec.mode_field("path_time_offset_s")[k_r, 0] == pytest.approx(0.0, abs=1e-12)
     assert rec.mode_field("target_path_time_s")[k_r, 0] == pytest.approx(5.32, abs=1e-9)
     assert s["success"] is True and s["final_ee_error_m"] < 1e-3
+
+
+def test_figures_of_fig5_are_drawn(gain1_fast, tmp_path):
+    from ft_bringup.report import write_run_outputs
+
+    write_run_outputs(tmp_path, log_path=gain1_fast / "run.mcap")
+    names = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
+    for letter in "abcdefg":
+        assert any(n.startswith(f"fig5{letter}_") for n in names), names
+    assert all((tmp_path / "figures" / n).stat().st_size > 10_000 for n in names)
