@@ -49,7 +49,10 @@ def run(tmp_path_factory: pytest.TempPathFactory, graph_api: Any) -> Run:
             sim_rc = g.wait_for_exit(T.SIMULATOR_NODE, timeout_s=60.0 + n_steps * 0.02)
             obs = g.observer
             assert obs is not None
-            obs.spin_until(lambda: len(obs.messages[T.DESIRED_STATE]) >= n_steps + 2, 10.0)
+            # every lockstep topic complete (each has its own publisher: they arrive in no fixed order)
+            expected = {T.JOINT_STATES: n_steps + 1, T.FAULT_TRUTH: n_steps + 1, T.EE_POSE: n_steps + 1,
+                        T.COMMANDS: n_steps + 1, T.SUPERVISOR_MODE: n_steps + 1, T.DESIRED_STATE: n_steps + 2}
+            obs.spin_until(lambda: all(len(obs.messages[t]) >= c for t, c in expected.items()), 30.0)
             observed = {t: list(v) for t, v in obs.messages.items()}
         finally:
             codes = g.shutdown()
