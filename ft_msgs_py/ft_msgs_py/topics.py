@@ -1,7 +1,9 @@
 """Topic names, message types and QoS profiles of the graph: the one place that names them.
 
-The lockstep topics are reliable, keep-last with a deep queue (nothing may be dropped: every step's
-message is consumed exactly once) and volatile. ``/clock`` is reliable depth 1 (compatible with the
+The lockstep topics are reliable, keep-last with a deep queue and volatile: nothing may be dropped
+(every step's message is consumed exactly once), and a subscriber outside the lockstep (the recorder,
+an observer) may fall behind by up to ``LOCKSTEP_DEPTH`` messages -- about two paper runs -- without
+losing any. ``/clock`` is reliable depth 1 (compatible with the
 best-effort subscription that ``use_sim_time`` makes).
 """
 
@@ -21,7 +23,7 @@ SUPERVISOR_MODE = "/ft/supervisor/mode"
 EVENTS = "/ft/events"
 DIAGNOSTICS = "/diagnostics"
 
-LOCKSTEP_DEPTH = 1000
+LOCKSTEP_DEPTH = 20000
 
 LOCKSTEP_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
