@@ -25,7 +25,7 @@ import pinocchio as pin
 
 from ft_sim.actuators import ActuatorBank
 from ft_sim.fivebar import FiveBarModel, leg_kinematics
-from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, joint_vector
+from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, check_plant_timing, joint_vector
 
 _PROJECTION_TOL_M = 1e-13
 _PROJECTION_MAX_ITER = 8
@@ -47,14 +47,7 @@ class FiveBarPlant:
         coulomb_friction: np.ndarray | None = None,
     ) -> None:
         n = model.n
-        if not math.isfinite(dt_s) or dt_s <= 0.0:
-            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
-        if actuators.n != n:
-            raise ValueError(f"actuators.n = {actuators.n} but the five-bar has {n} joints")
-        if actuators.dt_s != dt_s:
-            raise ValueError(f"actuators.dt_s = {actuators.dt_s} differs from the plant's dt_s = {dt_s}")
+        check_plant_timing(n, dt_s, substeps, actuators)
         self.model = model
         self._lengths = tuple(model.geometry.lengths)
         self._bx = float(model.geometry.base_separation_m)

@@ -1,6 +1,10 @@
-"""Checked per-joint vectors and the friction law shared by the plants and the controller's model."""
+"""Checked plant arguments and per-joint vectors, and the friction smoothing shared by the plants and the
+controller's model."""
 
 from __future__ import annotations
+
+import math
+from typing import Any
 
 import numpy as np
 
@@ -20,3 +24,16 @@ def joint_vector(name: str, value: object, n: int, nonneg: bool = False) -> np.n
     if nonneg and (arr < 0.0).any():
         raise ValueError(f"{name} must be >= 0, got {arr}")
     return arr
+
+
+def check_plant_timing(n: int, dt_s: float, substeps: int, actuators: Any) -> None:
+    """The arguments every plant checks: a finite dt_s [s] > 0, an integer substeps >= 1, and an actuator
+    bank of n joints on the same period."""
+    if not math.isfinite(dt_s) or dt_s <= 0.0:
+        raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
+    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
+    if actuators.n != n:
+        raise ValueError(f"actuators.n = {actuators.n} but the robot has {n} joints")
+    if actuators.dt_s != dt_s:
+        raise ValueError(f"actuators.dt_s = {actuators.dt_s} differs from the plant's dt_s = {dt_s}")

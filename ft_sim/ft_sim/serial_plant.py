@@ -23,7 +23,6 @@ the joint locked: a joint braked at step k while already slower than the lock sp
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,7 +32,7 @@ from ft_msgs_py.codes import ActuatorHealth
 from ft_sim.actuators import ActuatorBank
 from ft_sim.brake import BrakeModel
 from ft_sim.integrators import RK4_WEIGHTS, rk4_second_order
-from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, joint_vector
+from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, check_plant_timing, joint_vector
 from ft_sim.robot_model import RobotDynamics
 
 _HEALTHY = int(ActuatorHealth.HEALTHY)
@@ -56,14 +55,7 @@ class SerialPlant:
         coulomb_friction: np.ndarray | None = None,
     ) -> None:
         n = dynamics.n
-        if not math.isfinite(dt_s) or dt_s <= 0.0:
-            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
-        if actuators.n != n:
-            raise ValueError(f"actuators.n = {actuators.n} but the robot has {n} joints")
-        if actuators.dt_s != dt_s:
-            raise ValueError(f"actuators.dt_s = {actuators.dt_s} differs from the plant's dt_s = {dt_s}")
+        check_plant_timing(n, dt_s, substeps, actuators)
         self.dynamics = dynamics
         self.n = n
         self.joint_names = list(dynamics.joint_names)

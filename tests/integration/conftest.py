@@ -93,13 +93,11 @@ class Observer:
         return store.append
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.05)
+        def done() -> bool:
             self.readiness.poll()
-        return True
+            return predicate()
+
+        return node_common.spin_until(self.executor, done, timeout_s)
 
     def wait_for_topics(self, topics: Sequence[str], timeout_s: float) -> bool:
         """WaitForTopics: at least one message on each of ``topics``."""

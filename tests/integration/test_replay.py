@@ -79,12 +79,7 @@ class Receiver:
         return keep
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.05)
-        return True
+        return node_common.spin_until(self.executor, predicate, timeout_s)
 
     def sim_time_ns(self) -> int:
         return self.sim_node.get_clock().now().nanoseconds
