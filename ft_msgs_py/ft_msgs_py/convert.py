@@ -129,10 +129,14 @@ def truth_layout(n: int) -> Layout:
     return Layout((("step", 1), ("health", n)))
 
 
+def truth_data(truth: FaultTruth) -> np.ndarray:
+    """The data of /ft/fault_truth: [step, health...] as floats (``truth_layout``)."""
+    return np.concatenate([[truth.step], truth.health.astype(float)])
+
+
 def truth_to_msg(truth: FaultTruth) -> Float64MultiArray:
     """/ft/fault_truth (reused, see the module docstring)."""
-    n = truth.health.shape[0]
-    return _labelled("truth", n, truth_layout, np.concatenate([[truth.step], truth.health.astype(float)]))
+    return _labelled("truth", truth.health.shape[0], truth_layout, truth_data(truth))
 
 
 def msg_to_truth(msg: Float64MultiArray, n: int) -> FaultTruth:
@@ -171,11 +175,13 @@ def ee_pose_msg(pose: np.ndarray, time_ns: int) -> PoseStamped:
     docstring."""
     msg = _template("ee_pose", _world_pose)
     _set_stamp(msg.header.stamp, time_ns)
-    msg.pose.position.x = float(pose[0])
-    msg.pose.position.y = float(pose[1])
-    msg.pose.orientation.z = float(np.sin(pose[2] / 2.0))
-    msg.pose.orientation.w = float(np.cos(pose[2] / 2.0))
+    msg.pose.position.x, msg.pose.position.y, msg.pose.orientation.z, msg.pose.orientation.w = ee_pose_values(pose)
     return msg
+
+
+def ee_pose_values(pose: np.ndarray) -> tuple[float, float, float, float]:
+    """(position.x, position.y, orientation.z, orientation.w) of the PoseStamped of (x, y, phi)."""
+    return float(pose[0]), float(pose[1]), float(np.sin(pose[2] / 2.0)), float(np.cos(pose[2] / 2.0))
 
 
 def ee_pose_from_msg(msg: PoseStamped) -> np.ndarray:

@@ -18,6 +18,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import FrameType
 
 import rclpy
@@ -49,6 +50,50 @@ EXIT_ERROR = 5  # an exception in a node (bad parameter, core error)
 SPIN_TIMEOUT_S = 0.05
 #: Period [s wall] of the nodes' ``tick()`` (peer timeouts, readiness) in the executor loop.
 TICK_PERIOD_S = 0.01
+#: Longest teardown [s wall] once the loop (and a recorder's drain) ended: publishers flushed, files
+#: closed, executor and nodes destroyed, context shut down. DDS teardown can block in C, where no
+#: signal reaches Python; past this the watchdog prints where it hung and ends the process with the
+#: code it would have returned. Below the orchestrator's 10 s wait before it escalates to SIGTERM.
+TEARDOWN_WATCHDOG_S = 6.0
+
+
+class TeardownWatchdog:
+    """Ends the process (``os._exit``) if teardown takes longer than ``timeout_s``; ``phase`` names
+    the step in progress, printed with every thread's Python stack when it fires."""
+
+    def __init__(self, label: str, timeout_s: float = TEARDOWN_WATCHDOG_S) -> None:
+        import threading
+
+        self.label = label
+        self.timeout_s = timeout_s
+        self.phase = "start"
+        self.code = EXIT_OK
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="teardown-watchdog", daemon=True)
+
+    @property
+    def started(self) -> bool:
+        return self._thread.ident is not None
+
+    def start(self) -> TeardownWatchdog:
+        self._thread.start()
+        return self
+
+    def _watch(self) -> None:
+        import faulthandler
+        import os
+
+        if self._done.wait(self.timeout_s):
+            return
+        print(f"{self.label}: warning: teardown hung for {self.timeout_s:g} s in {self.phase}; "
+              f"forcing exit with code {self.code}", file=sys.stderr, flush=True)
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        sys.stderr.flush()
+        sys.stdout.flush()
+        os._exit(self.code)
+
+    def done(self) -> None:
+        self._done.set()
 
 
 class StopRequest:
@@ -241,6 +286,7 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
     nodes: list[GraphNode] = []
     executor: Executor | None = None
     code = EXIT_OK
+    watchdog = TeardownWatchdog(Path(argv[0]).name if argv else "node")
     try:
         nodes = build(context)
         executor = make_executor(context, executor_kind)
@@ -260,28 +306,38 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
         stopped_at = time.monotonic()
         while any(n.draining(time.monotonic() - stopped_at) for n in nodes):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        watchdog.code = code
+        watchdog.phase = "flush_publishers"
+        watchdog.start()
         for node in nodes:
             node.flush_publishers()
     except Exception as exc:  # noqa: BLE001 -- report, then exit non-zero
         import traceback
-        from pathlib import Path
 
         if not isinstance(exc, ValueError):  # bad input says it all in one line; a bug needs the trace
             traceback.print_exc()
         print(f"{Path(argv[0]).name}: error: {type(exc).__name__}: {exc}", file=sys.stderr, flush=True)
         code = EXIT_ERROR
     finally:
+        watchdog.code = code
+        if not watchdog.started:
+            watchdog.start()
+        watchdog.phase = "close"
         for node in nodes:
             try:
                 node.close()
             except Exception as exc:  # noqa: BLE001
                 print(f"[{node.get_name()}] close failed: {exc}", file=sys.stderr, flush=True)
+        watchdog.phase = "executor.shutdown"
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
+        watchdog.phase = "destroy_node"
         for node in nodes:
             node.destroy_node()
+        watchdog.phase = "context shutdown"
         if context.ok():
             context.try_shutdown()
+        watchdog.done()
         # the handlers stay: a second SIGINT/SIGTERM during the interpreter's exit must not turn exit 0
         # into a KeyboardInterrupt or a death by signal
     return code

@@ -168,6 +168,23 @@ def test_stop_escalates_from_sigint_to_sigterm() -> None:
     assert not p.running()
 
 
+HANGS_IN_TEARDOWN = ("import time\n"
+                     "from ft_msgs_py import node_common\n"
+                     "w = node_common.TeardownWatchdog('stuck', timeout_s=0.5)\n"
+                     "w.code = 0\n"
+                     "w.phase = 'destroy_node'\n"
+                     "w.start()\n"
+                     "time.sleep(30)\n")
+
+
+def test_teardown_watchdog_ends_a_hung_teardown_with_its_code() -> None:
+    proc = subprocess.run([sys.executable, "-c", HANGS_IN_TEARDOWN], capture_output=True, text=True,
+                          timeout=20)
+    assert proc.returncode == 0
+    assert "teardown hung for 0.5 s in destroy_node; forcing exit with code 0" in proc.stderr
+    assert 'File "<string>", line 7 in <module>' in proc.stderr  # where the main thread hangs
+
+
 def test_graph_env_is_isolated() -> None:
     env = process_tools.graph_env(42, base={"ROS_LOCALHOST_ONLY": "1", "PATH": "/bin"})
     assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
