@@ -23,10 +23,20 @@ _PRIMITIVE_SIZE = {
 
 SizeFn = Callable[[int, Any], int]
 _PLANS: dict[type, SizeFn] = {}
+#: While ``padding`` walks a message: the alignment gaps met, as (start, end) after the header.
+_gaps: list[tuple[int, int]] | None = None
+
+
+def _align(pos: int, mask: int) -> int:
+    """``pos`` rounded up to a multiple of ``mask + 1`` (recording the gap while ``padding`` walks)."""
+    aligned = (pos + mask) & ~mask
+    if _gaps is not None and aligned > pos:
+        _gaps.append((pos, aligned))
+    return aligned
 
 
 def _string_size(pos: int, value: str) -> int:
-    pos = (pos + 3) & ~3
+    pos = _align(pos, 3)
     n = len(value) if value.isascii() else len(value.encode('utf-8'))
     return pos + 4 + n + 1
 
@@ -40,7 +50,7 @@ def _element_fn(t: Any) -> tuple[SizeFn, int | None]:
         mask = size - 1
 
         def prim(pos: int, _value: Any) -> int:
-            return ((pos + mask) & ~mask) + size
+            return _align(pos, mask) + size
 
         return prim, size
     if isinstance(t, d.AbstractWString):
@@ -64,9 +74,9 @@ def _field_fn(name: str, t: Any) -> SizeFn:
             def prim_seq(pos: int, msg: Any) -> int:
                 n = len(getattr(msg, name))
                 if is_seq:
-                    pos = ((pos + 3) & ~3) + 4
+                    pos = _align(pos, 3) + 4
                 if n:
-                    pos = ((pos + mask) & ~mask) + prim * n
+                    pos = _align(pos, mask) + prim * n
                 return pos
 
             return prim_seq
@@ -74,7 +84,7 @@ def _field_fn(name: str, t: Any) -> SizeFn:
         def seq(pos: int, msg: Any) -> int:
             values = getattr(msg, name)
             if is_seq:
-                pos = ((pos + 3) & ~3) + 4
+                pos = _align(pos, 3) + 4
             for value in values:
                 pos = elem(pos, value)
             return pos
@@ -105,3 +115,15 @@ def exact_length(msg: Any) -> int:
     """Length in bytes of ``msg`` in CDR including the 4-byte encapsulation header."""
     end = plan(type(msg))(0, msg)
     return 4 + max(end, 1)  # an empty struct is encoded as one byte
+
+
+def padding(msg: Any) -> list[tuple[int, int]]:
+    """The alignment padding of ``msg`` in CDR, as byte ranges [start, end) of the whole buffer
+    (encapsulation header included). rclpy leaves these bytes uninitialized. Not thread-safe."""
+    global _gaps
+    _gaps = []
+    try:
+        plan(type(msg))(0, msg)
+        return [(4 + a, 4 + b) for a, b in _gaps]
+    finally:
+        _gaps = None

@@ -29,12 +29,12 @@ from typing import Any
 import mcap
 import yaml
 from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
 from rclpy.serialization import serialize_message
 from rosidl_parser import definition as rosidl_def
 
 from . import msgdefs, qos_yaml
 from .cdr_size import exact_length
+from .fast_mcap import FastMessageWriter as McapWriter
 
 SYNC_CHECK_EVERY = 32
 ROS_DISTRO = 'jazzy'

@@ -1,0 +1,69 @@
+"""``mcap.writer.Writer`` with a cheaper ``add_message`` for chunked files: the same bytes, fewer calls.
+
+The library writes a Message record field by field (a dataclass, eight ``struct.pack`` calls and a
+seek back for the length); at seven messages a 1 kHz step that is most of the run log's cost. Here
+the record's head is one ``struct.pack`` and the statistics, the chunk's time range and its message
+index are updated as the library does (``mcap`` 1.6.0, pinned: the subclass reads the writer's
+private chunk builder and statistics and refuses other versions). ``test_bag_writer`` checks that a
+file written this way equals, byte for byte, one written by the library.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import mcap
+from mcap.records import MessageIndex
+from mcap.writer import Writer
+
+#: The mcap versions whose Writer internals this subclass mirrors.
+SUPPORTED_MCAP_VERSIONS = ("1.6.0",)
+# opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIXED_LEN = 2 + 4 + 8 + 8
+
+
+class FastMessageWriter(Writer):
+    """An mcap Writer; with chunking on, ``add_message`` takes the fast path (identical output)."""
+
+    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 -- as mcap.writer.Writer
+        if mcap.__version__ not in SUPPORTED_MCAP_VERSIONS:
+            raise RuntimeError(f"FastMessageWriter mirrors mcap {', '.join(SUPPORTED_MCAP_VERSIONS)}, "
+                               f"not {mcap.__version__}: use mcap.writer.Writer")
+        super().__init__(*args, **kwargs)
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        chunk = self._Writer__chunk_builder
+        if not chunk:
+            super().add_message(channel_id, log_time, data, publish_time, sequence)
+            return
+        stats = self._Writer__statistics
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+
+        if chunk.num_messages == 0:
+            chunk.message_start_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buffer = chunk.record_writer._buffer
+        offset = buffer.tell()
+        index.records.append((log_time, offset))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, sequence,
+                                        log_time, publish_time))
+        buffer.write(data)
+        if offset + 9 + _MESSAGE_FIXED_LEN + len(data) > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
