@@ -28,6 +28,7 @@ from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.message_types import message_class
 from ft_msgs_py.samples import JointSample
+from ft_msgs_py.wire import WireEncoder, decode_joint_state
 
 V = TypeVar("V")
 
@@ -243,6 +244,7 @@ class LockstepNode(node_common.GraphNode):
             raise ValueError(f"extra_subscribers: must be >= 0 (got {self.extra_subscribers})")
         self.readiness = node_common.Readiness(self)
         self.next_step = 0
+        self.wire = WireEncoder(self.joint_names, self.dt_s)  # the per-step messages as CDR bytes
 
     def contract_publisher(self, topic: str):  # noqa: ANN201
         """A publisher of a contract topic; readiness waits for its subscribers in the graph plus
@@ -274,14 +276,16 @@ class LockstepNode(node_common.GraphNode):
         raise NotImplementedError
 
     def subscribe_samples(self, buffer: StepBuffer) -> None:
-        """``/joint_states`` into ``buffer`` by step, then ``advance()``."""
-        def on_msg(msg: Any) -> None:
-            from ft_msgs_py import convert
-
-            sample = normalize_sample(convert.joint_state_to_sample(msg, self.dt_s), self.dt_s)
+        """``/joint_states`` (raw CDR, ``wire.decode_joint_state``) into ``buffer`` by step, then ``advance()``."""
+        def on_cdr(cdr: bytes) -> None:
+            try:
+                sample = decode_joint_state(cdr, self.dt_s)
+            except ValueError as exc:
+                self.get_logger().error(f"{T.JOINT_STATES}: dropped a message: {exc}", throttle_duration_sec=1.0)
+                return
             self._keep(buffer, T.JOINT_STATES, sample.step, sample)
 
-        self.contract_subscription(T.JOINT_STATES, on_msg)
+        self.contract_subscription(T.JOINT_STATES, on_cdr, raw=True)
 
     def subscribe_stepped(self, topic: str, buffer: StepBuffer, decode: Any, min_step: int = -1) -> None:
         """A labelled Float64MultiArray topic (mode, desired state, fault truth; raw CDR) into ``buffer``

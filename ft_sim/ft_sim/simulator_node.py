@@ -110,10 +110,11 @@ class SimulatorNode(LockstepNode):
         ee = self.core.ee_pose()
         t_ns = k * self.dt_ns
         # the critical path first: the controller, supervisor and planner wait for these two
-        self.pub_joints.publish(convert.sample_to_joint_state(sample, self.joint_names, self.dt_s))
-        self.pub_truth.publish(convert.truth_to_msg(truth))
-        self.pub_clock.publish(convert.clock_msg(t_ns))
-        self.pub_ee.publish(convert.ee_pose_msg(ee, t_ns))
+        wire = self.wire
+        self.pub_joints.publish(wire.joint_states(sample))
+        self.pub_truth.publish(wire.fault_truth(truth))
+        self.pub_clock.publish(wire.clock(t_ns))
+        self.pub_ee.publish(wire.ee_pose(ee, t_ns))
         for event in self.core.pop_events():
             self.pub_events.publish(convert.event_msg(event))
         self.published_at = time.monotonic()

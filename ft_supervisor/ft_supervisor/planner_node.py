@@ -40,8 +40,8 @@ class PlannerNode(LockstepNode):
         while self.samples.has(k) and self.modes.has(k - 1):
             sample, mode = self.samples.pop(k), self.modes.pop(k - 1)
             if k == 0:
-                self.pub_desired.publish(convert.desired_to_msg(self.core.desired(0, sample, mode)))
-            self.pub_desired.publish(convert.desired_to_msg(self.core.desired(k + 1, sample, mode)))
+                self.pub_desired.publish(self.wire.desired(self.core.desired(0, sample, mode)))
+            self.pub_desired.publish(self.wire.desired(self.core.desired(k + 1, sample, mode)))
             k = self.next_step = k + 1
 
 

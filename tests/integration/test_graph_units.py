@@ -149,6 +149,44 @@ def test_every_declared_parameter_is_in_the_shipped_file(tmp_path: Path, domain_
         context.try_shutdown()
 
 
+def test_composed_nodes_share_one_clock_subscription(tmp_path: Path, domain_id: int) -> None:
+    """In the one-process layout one TimeSource drives every node's clock: /clock has two subscriptions
+    (that TimeSource and the recorder's), and each node's clock follows a published /clock."""
+    from rosgraph_msgs.msg import Clock
+
+    from ft_bringup.composed import build_nodes
+    from ft_msgs_py.scenario import dump_scenario, load_scenario
+
+    dump_scenario(load_scenario("serial_nominal", ["run.duration_s=0.01"]), tmp_path / "s.yaml")
+    nodes = list(lockstep.GRAPH_NODES)
+    paths = graph_runner.write_params(tmp_path, tmp_path / "s.yaml", nodes, mcap_path=tmp_path / "run.mcap",
+                                      timing_file=tmp_path / "t.json")
+    context = node_common.init_context(["x", "--ros-args", "--params-file", str(paths["all"])], domain_id=domain_id)
+    built: list[node_common.GraphNode] = []
+    try:
+        built = build_nodes(context, nodes)
+        executor = node_common.make_executor(context)
+        for node in built:
+            executor.add_node(node)
+        assert built[0].count_subscribers(T.CLOCK) == 2
+        pub = built[-1].create_publisher(Clock, "/clock", 10)
+        stamp = Clock()
+        stamp.clock.sec, stamp.clock.nanosec = 12, 345
+        expected = 12 * 1_000_000_000 + 345
+
+        def all_follow() -> bool:
+            pub.publish(stamp)
+            return all(n.get_clock().now().nanoseconds == expected for n in built)
+
+        assert node_common.spin_until(executor, all_follow, 20.0), [n.get_clock().now() for n in built]
+        executor.shutdown(timeout_sec=1.0)
+    finally:
+        for node in built:
+            node.close()
+            node.destroy_node()
+        context.try_shutdown()
+
+
 # --- process tools --------------------------------------------------------------------------------
 
 IGNORES_SIGINT = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "

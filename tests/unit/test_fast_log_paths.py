@@ -12,15 +12,14 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from ft_bringup.bag import serialize
-from ft_bringup.bag.cdr_size import padding
 from ft_bringup.bag.fast_mcap import FastMessageWriter
-from ft_bringup.bag.fixed_shape import FixedShapeSerializer
-from ft_bringup.run_log import _fixed_serializers
 from ft_msgs_py import convert
-from ft_msgs_py import topics as T
+from ft_msgs_py.cdr_size import padding
 from ft_msgs_py.codes import Strategy
+from ft_msgs_py.fixed_shape import FixedShapeSerializer
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput, desired_layout
 from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_msgs_py.wire import WireEncoder, decode_joint_state
 
 
 def _write_file(writer_cls: type, rng: np.random.Generator, chunk_size: int) -> bytes:
@@ -80,35 +79,43 @@ def test_fixed_shape_refuses_a_wrong_length_and_a_wrong_message() -> None:
         FixedShapeSerializer(convert.command_to_msg(np.zeros(0)), [("data", "float64[]")])
 
 
-def test_run_log_serializers_match_rclpy_for_every_per_step_topic() -> None:
+def test_wire_encoder_checks_every_topic_against_rclpy() -> None:
+    """Every per-step topic through WireEncoder with check_every=1: each message is compared with
+    rclpy's serialization (RuntimeError on a difference) and decodes to the values put in."""
     rng = np.random.default_rng(5)
-    n = 4
-    sample = JointSample(7, 0.007, rng.normal(size=n), rng.normal(size=n), rng.normal(size=n))
-    truth = FaultTruth(step=7, health=np.array([0, 0, 2, 0]))
-    mode = SupervisorOutput.initial(n, Strategy.FAILURE_POINT)
-    mode.weights = rng.uniform(size=n)
-    desired = DesiredState.from_array(rng.normal(size=desired_layout(n).size), n)
-    ee = rng.normal(size=3)
-    cmd = rng.normal(size=n)
-    messages = {
-        T.CLOCK: convert.clock_msg(7_000_000),
-        T.JOINT_STATES: convert.sample_to_joint_state(sample, ["a", "b", "c", "d"], 1e-3),
-        T.FAULT_TRUTH: convert.truth_to_msg(truth),
-        T.EE_POSE: convert.ee_pose_msg(ee, 7_000_000),
-        T.COMMANDS: convert.command_to_msg(cmd),
-        T.SUPERVISOR_MODE: convert.mode_to_msg(mode),
-        T.DESIRED_STATE: convert.desired_to_msg(desired),
-    }
-    fixed = _fixed_serializers(messages)
-    values = {
-        T.CLOCK: (0, 7_000_000),
-        T.JOINT_STATES: (0, 7_000_000, sample.position, sample.velocity, sample.effort),
-        T.FAULT_TRUTH: (convert.truth_data(truth),),
-        T.EE_POSE: (0, 7_000_000, *convert.ee_pose_values(ee)),
-        T.COMMANDS: (cmd,),
-        T.SUPERVISOR_MODE: (mode.to_array(),),
-        T.DESIRED_STATE: (desired.to_array(),),
-    }
-    assert set(fixed) == set(messages)
-    for topic, msg in messages.items():
-        fixed[topic].check(msg, fixed[topic].serialize(*values[topic]))
+    n, dt = 4, 1e-3
+    wire = WireEncoder(["a", "b", "c", "d"], dt, check_every=1)
+    for step in (0, 1, 7, 4700):
+        sample = JointSample(step, step * dt, rng.normal(size=n), rng.normal(size=n), rng.normal(size=n))
+        truth = FaultTruth(step=step, health=rng.integers(0, 3, size=n))
+        mode = SupervisorOutput.initial(n, Strategy.FAILURE_POINT)
+        mode.weights = rng.uniform(size=n)
+        desired = DesiredState.from_array(rng.normal(size=desired_layout(n).size), n)
+        t_ns = step * 1_000_000
+        js = wire.joint_states(sample)
+        for data in (wire.clock(t_ns), js, wire.fault_truth(truth), wire.ee_pose(rng.normal(size=3), t_ns),
+                     wire.command(rng.normal(size=n)), wire.mode(mode), wire.desired(desired)):
+            assert isinstance(data, bytes)
+        back = decode_joint_state(js, dt)
+        assert back.step == step and back.time_s == step * dt
+        np.testing.assert_array_equal(back.position, sample.position)
+        np.testing.assert_array_equal(back.effort, sample.effort)
+    assert wire.checked == 4 * 7
+
+
+def test_decode_joint_state_reads_any_joint_state() -> None:
+    """Names of any length, empty sequences, a frame id: as rclpy deserializes them."""
+    msg = JointState()
+    msg.header.frame_id = "base_link_x"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 4, 700_000_000
+    msg.name = ["j", "joint_two", "a_much_longer_joint_name"]
+    msg.position = [1.0, 2.0, 3.0]
+    msg.velocity = []
+    msg.effort = [0.5, -0.5, 9.0]
+    sample = decode_joint_state(serialize(msg), 1e-3)
+    assert sample.step == 4700
+    np.testing.assert_array_equal(sample.position, [1.0, 2.0, 3.0])
+    assert sample.velocity.shape == (0,)
+    np.testing.assert_array_equal(sample.effort, [0.5, -0.5, 9.0])
+    with pytest.raises(ValueError, match="not a serialized sensor_msgs/JointState"):
+        decode_joint_state(serialize(msg)[:30], 1e-3)

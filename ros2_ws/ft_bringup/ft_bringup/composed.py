@@ -2,8 +2,9 @@
 container holds components. They still talk over real DDS topics, so outside nodes can join.
 
 ``python -m ft_bringup.composed --ros-args --params-file FILE`` (FILE holds one section per node, as
-``graph_runner`` writes it). The process ends when the simulator finishes (its exit code), or with 0
-on SIGINT/SIGTERM; the recorder drains before the file is closed.
+``graph_runner`` writes it). The nodes share one ``/clock`` subscription (``share_clock``). The process
+ends when the simulator finishes (its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before
+the file is closed.
 """
 
 from __future__ import annotations
@@ -43,7 +44,27 @@ def build_nodes(context: Context, graph_nodes: Sequence[str]) -> list[node_commo
             node.close()
             node.destroy_node()
         raise
+    share_clock(nodes)
     return nodes
+
+
+def share_clock(nodes: Sequence[node_common.GraphNode]) -> int:
+    """One ``/clock`` subscription for the process: the first sim-time node's TimeSource drives the
+    clocks of the others, whose own subscriptions are removed. Returns how many were removed.
+
+    Each ``use_sim_time`` node otherwise takes every /clock message itself (rclpy's TimeSource); at
+    1 kHz that was a quarter of the composed process's time. The recorder still records /clock
+    through its own subscription. Setting ``use_sim_time`` on a node at run time is not supported
+    here (its TimeSource has no node any more).
+    """
+    sim_time = [n for n in nodes if n.get_clock().ros_time_is_active]
+    if len(sim_time) < 2:
+        return 0
+    driver = sim_time[0]._time_source  # noqa: SLF001 -- rclpy keeps a node's TimeSource private
+    for node in sim_time[1:]:
+        node._time_source.detach_node()  # noqa: SLF001 -- destroys that node's /clock subscription
+        driver.attach_clock(node.get_clock())
+    return len(sim_time) - 1
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,7 +29,7 @@ from typing import Any
 import yaml
 
 from ft_bringup import process_tools
-from ft_msgs_py import lockstep, node_common
+from ft_msgs_py import convert, lockstep, node_common
 from ft_msgs_py import topics as T
 
 PROCESS_MODES = ("separate", "composed")
@@ -113,12 +113,16 @@ def graph_domain(domain_id: int | None) -> Iterator[int]:
 
 
 class Monitor:
-    """The runner's own rclpy node: readiness reports, sim time and stage for the progress line."""
+    """The runner's own rclpy node: readiness reports, sim time and stage for the progress line.
+
+    Sim time comes from the stamps of ``/diagnostics`` (every 100 steps and on each stage change) and
+    from the RUN_END event, not from ``/clock``: taking 1,000 clock messages a second cost this process
+    as much CPU as a lockstep node, on a machine whose two cores the graph already fills.
+    """
 
     def __init__(self, domain_id: int, dt_s: float, num_steps: int, label: str) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
 
         os.environ.update(process_tools.LOCALHOST_DISCOVERY)
         self.context = node_common.init_context([], domain_id=domain_id)
@@ -133,17 +137,20 @@ class Monitor:
         self._next_print_s = 0.0
         self._last_print = (time.monotonic(), 0.0)
         self._first_clock: tuple[float, float] | None = None
-        self.node.create_subscription(Clock, T.CLOCK, self._on_clock,
-                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, self._on_diag, T.STATUS_QOS)
+        self.node.create_subscription(String, T.EVENTS, self._on_event, T.STATUS_QOS)
 
-    def _on_clock(self, msg: Any) -> None:
-        t_ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+    def _sim_time(self, t_ns: int) -> None:
         if t_ns > self.sim_time_ns:
             self.sim_time_ns = t_ns
             self.last_progress_wall = time.monotonic()
 
+    def _on_event(self, msg: Any) -> None:
+        if '"RUN_END"' in msg.data:
+            self._sim_time(round(self.num_steps * self.dt_s * 1e9))
+
     def _on_diag(self, msg: Any) -> None:
+        self._sim_time(convert.stamp_ns(msg.header.stamp))
         for status in msg.status:
             for kv in status.values:
                 if kv.key == "stage":

@@ -32,8 +32,9 @@ from mcap.writer import CompressionType
 from rclpy.serialization import serialize_message
 from rosidl_parser import definition as rosidl_def
 
+from ft_msgs_py.cdr_size import exact_length
+
 from . import msgdefs, qos_yaml
-from .cdr_size import exact_length
 from .fast_mcap import FastMessageWriter as McapWriter
 
 SYNC_CHECK_EVERY = 32

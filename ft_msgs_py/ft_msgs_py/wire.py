@@ -1,0 +1,145 @@
+"""The per-step topics as CDR bytes: what the nodes publish and the direct runner logs, one encoder.
+
+Every per-step message keeps its shape for a whole run (joint names, labelled layouts, frame ids and
+sequence lengths are fixed), so ``WireEncoder`` builds the first message of each topic with
+``convert`` and serializes it with rclpy as a template (``fixed_shape.FixedShapeSerializer``); later
+messages are the template with their numbers written into its slots. Every ``check_every``-th
+message of a topic (and the first) is also built and serialized by rclpy, and the two must agree
+(RuntimeError otherwise; alignment padding, uninitialized in rclpy's output, is zero here). Nodes
+publish the bytes (``Publisher.publish`` takes serialized messages); subscribers see ordinary
+messages of the topic's type.
+
+``decode_joint_state`` is the subscribers' side for ``/joint_states``: the sample from the CDR bytes
+of any sensor_msgs/JointState (not only this encoder's), without building the message's Python object.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ft_msgs_py import convert
+from ft_msgs_py import topics as T
+from ft_msgs_py.fixed_shape import FixedShapeSerializer
+from ft_msgs_py.layouts import DesiredState, SupervisorOutput
+from ft_msgs_py.samples import FaultTruth, JointSample
+
+#: A message of each topic in this many is also serialized by rclpy and compared.
+CHECK_EVERY = 500
+
+_STAMP = (("header.stamp.sec", "int32"), ("header.stamp.nanosec", "uint32"))
+_DATA = (("data", "float64[]"),)
+SLOTS: dict[str, tuple[tuple[str, str], ...]] = {
+    T.CLOCK: (("clock.sec", "int32"), ("clock.nanosec", "uint32")),
+    T.JOINT_STATES: (*_STAMP, ("position", "float64[]"), ("velocity", "float64[]"), ("effort", "float64[]")),
+    T.FAULT_TRUTH: _DATA,
+    T.EE_POSE: (*_STAMP, ("pose.position.x", "float64"), ("pose.position.y", "float64"),
+                ("pose.orientation.z", "float64"), ("pose.orientation.w", "float64")),
+    T.COMMANDS: _DATA,
+    T.SUPERVISOR_MODE: _DATA,
+    T.DESIRED_STATE: _DATA,
+}
+
+
+class WireEncoder:
+    """CDR bytes of the per-step topics of one run (``joint_names``, period ``dt_s`` [s])."""
+
+    def __init__(self, joint_names: Sequence[str], dt_s: float, check_every: int = CHECK_EVERY) -> None:
+        if check_every < 1:
+            raise ValueError(f"check_every: must be >= 1, got {check_every!r}")
+        self.joint_names = list(joint_names)
+        self.dt_s = float(dt_s)
+        self.check_every = int(check_every)
+        self._fixed: dict[str, FixedShapeSerializer] = {}
+        self._count = dict.fromkeys(SLOTS, 0)
+        self.checked = 0  # messages compared with rclpy's bytes so far
+
+    def _encode(self, topic: str, build: Callable[[], Any], *values: Any) -> bytes:
+        count = self._count[topic]
+        self._count[topic] = count + 1
+        fixed = self._fixed.get(topic)
+        if fixed is not None and count % self.check_every:
+            return fixed.serialize(*values)
+        msg = build()
+        if fixed is None:
+            fixed = self._fixed[topic] = FixedShapeSerializer(msg, SLOTS[topic])
+        data = fixed.serialize(*values)
+        fixed.check(msg, data)
+        self.checked += 1
+        return data
+
+    def clock(self, time_ns: int) -> bytes:
+        """/clock at ``time_ns`` [ns sim time]."""
+        return self._encode(T.CLOCK, lambda: convert.clock_msg(time_ns), *divmod(int(time_ns), 1_000_000_000))
+
+    def joint_states(self, sample: JointSample) -> bytes:
+        """/joint_states of ``sample`` (stamp = step x dt)."""
+        t_ns = convert.step_time_ns(sample.step, self.dt_s)
+        return self._encode(T.JOINT_STATES, lambda: convert.sample_to_joint_state(sample, self.joint_names, self.dt_s),
+                            *divmod(t_ns, 1_000_000_000), sample.position, sample.velocity, sample.effort)
+
+    def fault_truth(self, truth: FaultTruth) -> bytes:
+        return self._encode(T.FAULT_TRUTH, lambda: convert.truth_to_msg(truth), convert.truth_data(truth))
+
+    def ee_pose(self, pose: np.ndarray, time_ns: int) -> bytes:
+        """/ft/ee_pose of (x, y, phi) [m, m, rad] in the world frame at ``time_ns``."""
+        return self._encode(T.EE_POSE, lambda: convert.ee_pose_msg(pose, time_ns),
+                            *divmod(int(time_ns), 1_000_000_000), *convert.ee_pose_values(pose))
+
+    def command(self, tau: np.ndarray) -> bytes:
+        """/effort_controller/commands: torques [N m] in joint order."""
+        return self._encode(T.COMMANDS, lambda: convert.command_to_msg(tau), tau)
+
+    def mode(self, mode: SupervisorOutput) -> bytes:
+        return self._encode(T.SUPERVISOR_MODE, lambda: convert.mode_to_msg(mode), mode.to_array())
+
+    def desired(self, desired: DesiredState) -> bytes:
+        return self._encode(T.DESIRED_STATE, lambda: convert.desired_to_msg(desired), desired.to_array())
+
+
+_U32 = struct.Struct("<I")
+_STAMP_STRUCT = struct.Struct("<iI")
+
+
+def decode_joint_state(cdr: bytes, dt_s: float) -> JointSample:
+    """The sample of a serialized sensor_msgs/JointState (little-endian CDR): step = stamp / dt
+    rounded, time_s = step x dt, position, velocity and effort as float arrays. Raises ValueError on
+    bytes that are not one."""
+
+    def align(pos: int, n: int) -> int:  # CDR alignment is relative to the body (after 4 bytes)
+        return 4 + ((pos - 4 + n - 1) // n) * n
+
+    def skip_string(pos: int) -> int:
+        pos = align(pos, 4)
+        (length,) = _U32.unpack_from(cdr, pos)
+        return pos + 4 + length
+
+    def doubles(pos: int) -> tuple[np.ndarray, int]:
+        pos = align(pos, 4)
+        (count,) = _U32.unpack_from(cdr, pos)
+        pos = align(pos + 4, 8) if count else pos + 4
+        if pos + 8 * count > len(cdr):
+            raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
+        return np.frombuffer(cdr, "<f8", count, pos).copy(), pos + 8 * count
+
+    try:
+        if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
+            raise ValueError("not a little-endian CDR message")
+        sec, nanosec = _STAMP_STRUCT.unpack_from(cdr, 4)
+        pos = skip_string(12)  # frame_id
+        pos = align(pos, 4)
+        (names,) = _U32.unpack_from(cdr, pos)
+        pos += 4
+        for _ in range(names):
+            pos = skip_string(pos)
+        position, pos = doubles(pos)
+        velocity, pos = doubles(pos)
+        effort, pos = doubles(pos)
+    except (struct.error, ValueError) as exc:
+        raise ValueError(f"not a serialized sensor_msgs/JointState ({exc})") from None
+    dt_ns = int(round(dt_s * 1e9))
+    step = int(round((sec * 1_000_000_000 + nanosec) / dt_ns))
+    return JointSample(step=step, time_s=step * dt_s, position=position, velocity=velocity, effort=effort)
