@@ -2,8 +2,10 @@
 
 Every node process runs ``run_nodes``: a private ``rclpy.Context`` initialised from the command line
 (``--ros-args --params-file ...``) with rclpy's own signal handlers disabled; SIGINT and SIGTERM only
-set a flag, the loop notices it within one ``spin_once`` timeout, destroys the nodes, shuts the context
-down and returns 0. A node ends the process earlier by setting ``finished`` / ``exit_code``.
+set a flag, the loop notices it within one ``TICK_PERIOD_S`` slice of spinning (the executor handles
+every event of the slice without returning to Python: a ``spin_once`` per message cost the composed
+process about a fifth of its time), destroys the nodes, shuts the context down and returns 0. A node
+ends the process earlier by setting ``finished`` / ``exit_code``.
 
 Readiness (the graph's ReadyToTest): a node is ready once each of its publishers is matched with at
 least the subscriptions the graph contract expects, and each of its subscriptions with at least one
@@ -29,6 +31,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.task import Future
 from std_msgs.msg import String
 
 #: Readiness reports of the graph's nodes (std_msgs/String, data = node name).
@@ -293,8 +296,9 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
         for node in nodes:
             executor.add_node(node)
         next_tick = 0.0
+        never = Future()  # spin for TICK_PERIOD_S at a time: the events between stay in the executor
         while not stop.requested:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            executor.spin_until_future_complete(never, timeout_sec=TICK_PERIOD_S)
             now = time.monotonic()
             if now >= next_tick:  # timeouts and readiness need no finer grain than TICK_PERIOD_S
                 next_tick = now + TICK_PERIOD_S

@@ -5,7 +5,8 @@ Measures (wall clock, on this machine):
 2. the same, ``--processes composed``;
 3. the same number of bare round trips between two processes: a ``ping`` process publishes a
    sensor_msgs/JointState and waits for the ``pong`` process's std_msgs/Float64MultiArray answer,
-   one at a time, on the same executor kind the nodes use (EventsExecutor driven by ``spin_once``);
+   one at a time, on the same executor the nodes use (EventsExecutor; the pong spun in slices as the
+   nodes are, the ping by ``spin_once`` until its answer is in);
 4. for reference, the direct runner (the same cores and recording in one loop, no middleware).
 Prints all and the ratios against the targets (separate within 2x of the bare round trips and under
 5 s; composed under 1.5 s), met or not. Times exclude process start-up and discovery: the graph's is
@@ -41,6 +42,7 @@ def _qos():  # noqa: ANN202
 
 def _role_main(role: str, count: int, executor_kind: str, n_joints: int, timeout_s: float) -> int:
     """One side of the bare round-trip benchmark (a child process). ``ping`` prints a JSON result."""
+    from rclpy.task import Future
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
@@ -62,8 +64,9 @@ def _role_main(role: str, count: int, executor_kind: str, n_joints: int, timeout
                 pub.publish(answer)
 
             node.create_subscription(JointState, PING_TOPIC, on_ping, _qos())
+            never = Future()  # spun as the nodes spin (node_common.run_nodes)
             while not stop.requested:
-                executor.spin_once(timeout_sec=node_common.SPIN_TIMEOUT_S)
+                executor.spin_until_future_complete(never, timeout_sec=node_common.TICK_PERIOD_S)
             return 0
         pub = node.create_publisher(JointState, PING_TOPIC, _qos())
         got = {"last": -1}
