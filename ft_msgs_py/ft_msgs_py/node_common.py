@@ -61,34 +61,72 @@ TEARDOWN_WATCHDOG_S = 6.0
 
 
 class TeardownWatchdog:
-    """Ends the process (``os._exit``) if teardown takes longer than ``timeout_s``; ``phase`` names
-    the step in progress, printed with every thread's Python stack when it fires."""
+    """Ends the process (``os._exit(code)``) when a deadline passes before ``done()``; ``phase`` names
+    the step in progress, printed with every thread's Python stack when it fires.
 
-    def __init__(self, label: str, timeout_s: float = TEARDOWN_WATCHDOG_S) -> None:
+    ``arm(timeout_s)`` sets the deadline to now + ``timeout_s`` unless an earlier one is set. The
+    node loop arms it when the loop ends; ``arm_on_signals`` also arms it from a thread woken by
+    SIGINT/SIGTERM through ``signal.set_wakeup_fd``, which works while the main thread is blocked in
+    C code (where Python signal handlers never run).
+    """
+
+    def __init__(self, label: str) -> None:
         import threading
 
         self.label = label
-        self.timeout_s = timeout_s
-        self.phase = "start"
+        self.phase = "loop"
         self.code = EXIT_OK
-        self._done = threading.Event()
+        self._cond = threading.Condition()
+        self._deadline: float | None = None
+        self._armed_for = 0.0
+        self._done = False
         self._thread = threading.Thread(target=self._watch, name="teardown-watchdog", daemon=True)
-
-    @property
-    def started(self) -> bool:
-        return self._thread.ident is not None
-
-    def start(self) -> TeardownWatchdog:
         self._thread.start()
-        return self
+
+    def arm(self, timeout_s: float) -> None:
+        with self._cond:
+            deadline = time.monotonic() + timeout_s
+            if self._deadline is None or deadline < self._deadline:
+                self._deadline, self._armed_for = deadline, timeout_s
+                self._cond.notify_all()
+
+    def arm_on_signals(self, timeout_s: float) -> bool:
+        """Arm with ``timeout_s`` when SIGINT or SIGTERM arrives (main thread only; False elsewhere)."""
+        import os
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return False
+        read_fd, write_fd = os.pipe()
+        os.set_blocking(write_fd, False)
+        signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+
+        def wait_for_signal() -> None:
+            try:
+                os.read(read_fd, 1)
+            except OSError:
+                return
+            self.arm(timeout_s)
+
+        threading.Thread(target=wait_for_signal, name="teardown-watchdog-signal", daemon=True).start()
+        return True
 
     def _watch(self) -> None:
         import faulthandler
         import os
 
-        if self._done.wait(self.timeout_s):
-            return
-        print(f"{self.label}: warning: teardown hung for {self.timeout_s:g} s in {self.phase}; "
+        with self._cond:
+            while not self._done:
+                if self._deadline is None:
+                    self._cond.wait()
+                    continue
+                left = self._deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(left)
+            if self._done:
+                return
+        print(f"{self.label}: warning: stopping took more than {self._armed_for:g} s (hung in {self.phase}); "
               f"forcing exit with code {self.code}", file=sys.stderr, flush=True)
         faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
         sys.stderr.flush()
@@ -96,7 +134,9 @@ class TeardownWatchdog:
         os._exit(self.code)
 
     def done(self) -> None:
-        self._done.set()
+        with self._cond:
+            self._done = True
+            self._cond.notify_all()
 
 
 class StopRequest:
@@ -236,6 +276,9 @@ class GraphNode(Node):
     def tick(self) -> None:
         """Called by the executor loop every TICK_PERIOD_S (override)."""
 
+    #: Longest ``draining`` after a stop request [s wall] (the teardown watchdog allows it on top).
+    drain_budget_s = 0.0
+
     def draining(self, since_stop_s: float) -> bool:
         """After a stop request: True while the node still needs to spin (a recorder draining)."""
         return False
@@ -292,6 +335,8 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
     watchdog = TeardownWatchdog(Path(argv[0]).name if argv else "node")
     try:
         nodes = build(context)
+        drain_s = max((n.drain_budget_s for n in nodes), default=0.0)
+        watchdog.arm_on_signals(TEARDOWN_WATCHDOG_S + drain_s)
         executor = make_executor(context, executor_kind)
         for node in nodes:
             executor.add_node(node)
@@ -307,12 +352,14 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
             if finish_when == "any" and any(n.finished for n in nodes):
                 code = max(n.exit_code for n in nodes if n.finished)
                 break
+        watchdog.code = code
+        watchdog.phase = "drain"
+        watchdog.arm(TEARDOWN_WATCHDOG_S + drain_s)
         stopped_at = time.monotonic()
         while any(n.draining(time.monotonic() - stopped_at) for n in nodes):
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        watchdog.code = code
         watchdog.phase = "flush_publishers"
-        watchdog.start()
+        watchdog.arm(TEARDOWN_WATCHDOG_S)
         for node in nodes:
             node.flush_publishers()
     except Exception as exc:  # noqa: BLE001 -- report, then exit non-zero
@@ -324,8 +371,7 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
         code = EXIT_ERROR
     finally:
         watchdog.code = code
-        if not watchdog.started:
-            watchdog.start()
+        watchdog.arm(TEARDOWN_WATCHDOG_S)
         watchdog.phase = "close"
         for node in nodes:
             try:

@@ -208,19 +208,40 @@ def test_stop_escalates_from_sigint_to_sigterm() -> None:
 
 HANGS_IN_TEARDOWN = ("import time\n"
                      "from ft_msgs_py import node_common\n"
-                     "w = node_common.TeardownWatchdog('stuck', timeout_s=0.5)\n"
-                     "w.code = 0\n"
+                     "w = node_common.TeardownWatchdog('stuck')\n"
                      "w.phase = 'destroy_node'\n"
-                     "w.start()\n"
+                     "w.arm(0.5)\n"
                      "time.sleep(30)\n")
+HANGS_AFTER_A_SIGNAL = ("import threading\n"
+                        "from ft_msgs_py import node_common\n"
+                        "stop = node_common.StopRequest().install()\n"
+                        "w = node_common.TeardownWatchdog('stuck')\n"
+                        "w.code = 0\n"
+                        "assert w.arm_on_signals(0.5)\n"
+                        "print('up', flush=True)\n"
+                        "threading.Event().wait()\n")  # blocked: the stop flag is never looked at
 
 
 def test_teardown_watchdog_ends_a_hung_teardown_with_its_code() -> None:
     proc = subprocess.run([sys.executable, "-c", HANGS_IN_TEARDOWN], capture_output=True, text=True,
                           timeout=20)
     assert proc.returncode == 0
-    assert "teardown hung for 0.5 s in destroy_node; forcing exit with code 0" in proc.stderr
-    assert 'File "<string>", line 7 in <module>' in proc.stderr  # where the main thread hangs
+    assert "stopping took more than 0.5 s (hung in destroy_node); forcing exit with code 0" in proc.stderr
+    assert 'File "<string>", line 6 in <module>' in proc.stderr  # where the main thread hangs
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_teardown_watchdog_is_armed_by_a_signal_the_blocked_loop_never_sees(sig: int) -> None:
+    p = process_tools.start_process("blocked", [sys.executable, "-c", HANGS_AFTER_A_SIGNAL])
+    try:
+        assert _wait_line(p, "up")
+        p.popen.send_signal(sig)
+        rc = p.popen.wait(timeout=15)
+    finally:
+        if p.running():
+            process_tools.stop_process(p, timeout_s=0.1)
+    assert rc == 0
+    assert "stopping took more than 0.5 s (hung in loop)" in p.output()
 
 
 def test_graph_env_is_isolated() -> None:

@@ -79,6 +79,7 @@ class RecorderNode(node_common.GraphNode):
             raise ValueError("output_path: the recorder needs a file path (parameter output_path)")
         self.drain_idle_s = float(self.param("drain_idle_s", 0.3))
         self.drain_max_s = float(self.param("drain_max_s", 30.0))
+        self.drain_budget_s = self.drain_max_s
         scenario_file = str(self.param("scenario_file", ""))
         graph_nodes = [n for n in self.param("graph_nodes", [""]) if n]
         if topics is None:
