@@ -34,23 +34,31 @@ def _rev_cumsum(a: np.ndarray) -> np.ndarray:
     return a[::-1].cumsum()[::-1]
 
 
-def condition_estimate_3x3(m: np.ndarray) -> float:
-    """Frobenius condition number ||A||_F ||A^-1||_F of a 3x3 matrix (inf if singular).
+def inverse_3x3(m: np.ndarray) -> tuple[np.ndarray | None, float]:
+    """(A^-1, ||A||_F ||A^-1||_F) of a 3x3 matrix from its cofactors (A^-1 = adj(A) / det A);
+    (None, inf) if singular.
 
-    Computed from the cofactors (A^-1 = adj(A) / det A) in a few dozen flops, instead of an SVD. It
-    bounds the 2-norm condition number: cond_2(A) <= cond_F(A) <= 3 cond_2(A).
+    A few dozen flops instead of LAPACK's call overhead (``np.linalg.solve`` costs ~10 us here). The
+    Frobenius condition number bounds the 2-norm one: cond_2(A) <= cond_F(A) <= 3 cond_2(A).
     """
     (a, b, c), (d, e, f), (g, h, i) = m.tolist()
     c00, c01, c02 = e * i - f * h, f * g - d * i, d * h - e * g
     c10, c11, c12 = c * h - b * i, a * i - c * g, b * g - a * h
     c20, c21, c22 = b * f - c * e, c * d - a * f, a * e - b * d
     det = a * c00 + b * c01 + c * c02
-    if det == 0.0:
-        return math.inf
+    if det == 0.0 or not math.isfinite(det):
+        return None, math.inf
     norm_a = math.sqrt(a * a + b * b + c * c + d * d + e * e + f * f + g * g + h * h + i * i)
     norm_adj = math.sqrt(c00 * c00 + c01 * c01 + c02 * c02 + c10 * c10 + c11 * c11 + c12 * c12
                          + c20 * c20 + c21 * c21 + c22 * c22)
-    return norm_a * norm_adj / abs(det)
+    inv = np.array([[c00, c10, c20], [c01, c11, c21], [c02, c12, c22]]) / det
+    return inv, norm_a * norm_adj / abs(det)
+
+
+def condition_estimate_3x3(m: np.ndarray) -> float:
+    """Frobenius condition number ||A||_F ||A^-1||_F of a 3x3 matrix (inf if singular); see
+    ``inverse_3x3``."""
+    return inverse_3x3(m)[1]
 
 
 class PlanarChain:
@@ -294,10 +302,10 @@ class LockedChain:
         for _ in range(3):
             if norm <= _POLISH_TOL:
                 break
-            try:
-                step = np.linalg.solve(self._jacobian(qf), err)
-            except np.linalg.LinAlgError:
+            inv, _ = inverse_3x3(self._jacobian(qf))
+            if inv is None:
                 break
+            step = inv @ err
             trial = qf + step
             trial_err = self._residual(pose, trial)
             trial_norm = float(np.abs(trial_err).max())
@@ -327,11 +335,10 @@ class LockedChain:
             if v.shape != (3,) or not np.isfinite(v).all():
                 raise ValueError(f"{name} must be 3 finite numbers, got {v}")
         qf = self.ik(pose, qf_guess)
-        jac = self._jacobian(qf)
-        cond = condition_estimate_3x3(jac)
-        if not cond <= max_condition:
+        inv, cond = inverse_3x3(self._jacobian(qf))
+        if inv is None or not cond <= max_condition:
             raise IKError(f"Jacobian near singular at qf={qf}: condition number (Frobenius) {cond:.3g} "
                           f"> max_condition {max_condition:.3g}")
-        qfd = np.linalg.solve(jac, vel)
-        qfdd = np.linalg.solve(jac, acc - self._jacobian_dot(qf, qfd) @ qfd)
+        qfd = inv @ vel
+        qfdd = inv @ (acc - self._jacobian_dot(qf, qfd) @ qfd)
         return qf, qfd, qfdd

@@ -7,6 +7,7 @@ give the same numbers. ``run_direct`` writes ``run.mcap`` (the same topics the g
 
 from __future__ import annotations
 
+import gc
 import sys
 import threading
 import time
@@ -62,6 +63,9 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         # signal until the message is stored, closes the file, then raises KeyboardInterrupt / SystemExit.
         writer.finalize_on_signals()
     step_writer = StepWriter(writer, names, dt) if writer is not None else None
+    # the loop's garbage collections need not rescan what existed before the run (a sweep's or the
+    # paper run's earlier results and figures made them up to 15 % slower, measured)
+    gc.freeze()
     t_start = time.perf_counter()
     try:
         mode_prev = sup.initial_mode()
@@ -97,6 +101,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         if step_writer is not None:
             step_writer.write_event(convert.run_end_event(steps, dt, "direct", wall))
     finally:
+        gc.unfreeze()
         if writer is not None:
             writer.close()
     return SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason)
