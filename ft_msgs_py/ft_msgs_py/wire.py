@@ -55,14 +55,24 @@ class WireEncoder:
         self.check_every = int(check_every)
         self._fixed: dict[str, FixedShapeSerializer] = {}
         self._count = dict.fromkeys(SLOTS, 0)
+        self._force: set[str] = set()
         self.checked = 0  # messages compared with rclpy's bytes so far
+
+    def serializer(self, topic: str) -> FixedShapeSerializer | None:
+        """The template of ``topic`` (None before its first message)."""
+        return self._fixed.get(topic)
+
+    def check_next(self) -> None:
+        """Compare the next message of every topic with rclpy's, whatever ``check_every`` says."""
+        self._force = set(SLOTS)
 
     def _encode(self, topic: str, build: Callable[[], Any], *values: Any) -> bytes:
         count = self._count[topic]
         self._count[topic] = count + 1
         fixed = self._fixed.get(topic)
-        if fixed is not None and count % self.check_every:
+        if fixed is not None and count % self.check_every and topic not in self._force:
             return fixed.serialize(*values)
+        self._force.discard(topic)
         msg = build()
         if fixed is None:
             fixed = self._fixed[topic] = FixedShapeSerializer(msg, SLOTS[topic])

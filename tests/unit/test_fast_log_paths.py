@@ -4,6 +4,7 @@ the same file as mcap's Writer, ``FixedShapeSerializer`` the same bytes as rclpy
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,3 +120,41 @@ def test_decode_joint_state_reads_any_joint_state() -> None:
     np.testing.assert_array_equal(sample.effort, [0.5, -0.5, 9.0])
     with pytest.raises(ValueError, match="not a serialized sensor_msgs/JointState"):
         decode_joint_state(serialize(msg)[:30], 1e-3)
+
+
+def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_every_steps: int) -> None:
+    from ft_bringup import run_log
+    from ft_msgs_py.scenario import load_scenario
+
+    monkeypatch.setattr(run_log, "CHECK_EVERY_STEPS", check_every_steps)
+    rng = np.random.default_rng(17)
+    n = 4
+    writer = run_log.open_run_log(path, load_scenario("serial_nominal"))
+    sw = run_log.StepWriter(writer, ["phi1", "phi2", "phi3", "phi4"], 1e-3)
+    mode = SupervisorOutput.initial(n, Strategy.FAILURE_POINT)
+    try:
+        sw.write_initial_desired(DesiredState.from_array(rng.normal(size=desired_layout(n).size), n))
+        for k in range(steps):
+            sample = JointSample(k, k * 1e-3, rng.normal(size=n), rng.normal(size=n), rng.normal(size=n))
+            mode.step = k
+            mode.weights = rng.uniform(size=n)
+            events = [{"step": k, "time_s": k * 1e-3, "event": "TEST"}] if k % 97 == 0 else []
+            sw.write_step(sample, FaultTruth(k, rng.integers(0, 3, size=n)), rng.normal(size=3),
+                          rng.normal(size=n), mode, DesiredState.from_array(rng.normal(size=desired_layout(n).size), n),
+                          events)
+    finally:
+        writer.close()
+
+
+def test_step_blocks_write_the_messages_of_the_message_by_message_path(tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """1,200 steps (blocks, with the rclpy-checked steps 0, 500 and 1000 between) against every step
+    message by message through WireEncoder: the same messages, times and bytes, in the same order."""
+    from ft_bringup.bag import read_messages
+
+    _write_steps(tmp_path / "blocks.mcap", 1200, monkeypatch, 500)
+    _write_steps(tmp_path / "messages.mcap", 1200, monkeypatch, 1)
+    blocks = list(read_messages(tmp_path / "blocks.mcap"))
+    messages = list(read_messages(tmp_path / "messages.mcap"))
+    assert len(blocks) == 1 + 1200 * 7 + 13
+    assert blocks == messages

@@ -19,9 +19,11 @@ from mcap.writer import Writer
 #: The mcap versions whose Writer internals this subclass mirrors.
 SUPPORTED_MCAP_VERSIONS = ("1.6.0",)
 # opcode, record length, channel id, sequence, log time, publish time
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
-_MESSAGE_OPCODE = 0x05
+MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+MESSAGE_OPCODE = 0x05
 _MESSAGE_FIXED_LEN = 2 + 4 + 8 + 8
+#: Byte offsets of the log time and the publish time in a Message record.
+LOG_TIME_OFFSET, PUBLISH_TIME_OFFSET = 15, 23
 
 
 class FastMessageWriter(Writer):
@@ -62,8 +64,44 @@ class FastMessageWriter(Writer):
         offset = buffer.tell()
         index.records.append((log_time, offset))
         chunk.num_messages += 1
-        buffer.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, sequence,
+        buffer.write(MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, sequence,
                                         log_time, publish_time))
         buffer.write(data)
         if offset + 9 + _MESSAGE_FIXED_LEN + len(data) > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
+
+    def add_message_block(self, block: bytes, log_time: int, records: list[tuple[int, int]]) -> None:
+        """Append several complete Message records at once (chunked files only): ``block`` holds
+        them back to back, all with log time ``log_time``; ``records`` lists (channel id, offset of
+        the record in ``block``). Statistics and the chunk's message index are updated as
+        ``add_message`` would; the chunk is closed after the block, not between its records."""
+        chunk = self._Writer__chunk_builder
+        if not chunk:
+            raise RuntimeError("add_message_block: needs a chunked writer")
+        stats = self._Writer__statistics
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        if chunk.num_messages == 0:
+            chunk.message_start_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        buffer = chunk.record_writer._buffer
+        start = buffer.tell()
+        counts, indices = stats.channel_message_counts, chunk.message_indices
+        for channel_id, offset in records:
+            counts[channel_id] += 1
+            index = indices.get(channel_id)
+            if index is None:
+                index = indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index.records.append((log_time, start + offset))
+        stats.message_count += len(records)
+        chunk.num_messages += len(records)
+        buffer.write(block)
+        if start + len(block) > self._Writer__chunk_size:
             self._Writer__finalize_chunk()

@@ -262,19 +262,51 @@ class BagWriter:
         try:
             self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns)
             self._counts[channel_id] += 1
-            if self._start_ns is None or log_time_ns < self._start_ns:
-                self._start_ns = log_time_ns
-            if log_time_ns > self._end_ns:
-                self._end_ns = log_time_ns
+            self._extend_range(log_time_ns)
         finally:
             self._busy = False
-        self._since_check += 1
+        self._after_write(1)
+
+    def _extend_range(self, log_time_ns: int) -> None:
+        if self._start_ns is None or log_time_ns < self._start_ns:
+            self._start_ns = log_time_ns
+        if log_time_ns > self._end_ns:
+            self._end_ns = log_time_ns
+
+    def _after_write(self, count: int) -> None:
+        """After ``count`` messages: the periodic sync, then a signal deferred during the write."""
+        self._since_check += count
         if self._since_check >= SYNC_CHECK_EVERY:
             self._since_check = 0
             if time.monotonic() >= self._next_sync:
                 self.sync()
         if self._pending_signal is not None:
             self._deliver_pending_signal()
+
+    def channel_id(self, topic: str) -> int:
+        """The MCAP channel id of a registered topic (ValueError otherwise)."""
+        try:
+            return self._channel_of[topic]
+        except KeyError:
+            self._check_open()
+            raise ValueError(f'topic {topic!r} is not registered (add_topic first)') from None
+
+    def write_records(self, block: bytes, log_time_ns: int, records: list[tuple[int, int]]) -> None:
+        """Append complete MCAP Message records at once (``FastMessageWriter.add_message_block``): all
+        at ``log_time_ns``, ``records`` = (channel id, offset in ``block``). The caller builds the
+        records (``run_log.StepBlock``); a signal is deferred as in ``write``."""
+        self._check_open()
+        if log_time_ns < 0:
+            raise ValueError(f'write_records: log_time_ns must be >= 0, got {log_time_ns!r}')
+        self._busy = True
+        try:
+            self._writer.add_message_block(block, log_time_ns, records)
+            for channel_id, _ in records:
+                self._counts[channel_id] += 1
+            self._extend_range(log_time_ns)
+        finally:
+            self._busy = False
+        self._after_write(len(records))
 
     def write_msg(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Serialize an rclpy message and ``write`` it (see ``serialize``)."""
