@@ -89,7 +89,7 @@ class SupervisorCore:
     def diagnostics_due(self, mode: SupervisorOutput, period_steps: int) -> bool:
         """Whether /diagnostics goes out at this mode's step: every ``period_steps`` and whenever the
         stage or an actuator's health changes."""
-        key = (int(mode.stage), tuple(health_from_mode(mode)))
+        key = (int(mode.stage), health_from_mode(mode).tobytes())
         due = key != self._diag_key or mode.step % period_steps == 0
         self._diag_key = key
         return due
