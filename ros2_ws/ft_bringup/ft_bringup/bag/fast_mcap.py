@@ -11,6 +11,7 @@ file written this way equals, byte for byte, one written by the library.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 
 import mcap
 from mcap.records import MessageIndex
@@ -26,6 +27,14 @@ _MESSAGE_FIXED_LEN = 2 + 4 + 8 + 8
 LOG_TIME_OFFSET, PUBLISH_TIME_OFFSET = 15, 23
 
 
+def _extend_time_range(owner: object, empty: bool, log_time: int) -> None:
+    """The message start/end times of the file's statistics or of a chunk, as mcap updates them."""
+    if empty or log_time < owner.message_start_time:
+        owner.message_start_time = log_time
+    if log_time > owner.message_end_time:
+        owner.message_end_time = log_time
+
+
 class FastMessageWriter(Writer):
     """An mcap Writer; with chunking on, ``add_message`` takes the fast path (identical output)."""
 
@@ -37,40 +46,14 @@ class FastMessageWriter(Writer):
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
-        chunk = self._Writer__chunk_builder
-        if not chunk:
+        if not self._Writer__chunk_builder:
             super().add_message(channel_id, log_time, data, publish_time, sequence)
             return
-        stats = self._Writer__statistics
-        if stats.message_count == 0:
-            stats.message_start_time = log_time
-        elif log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        stats.channel_message_counts[channel_id] += 1
-        stats.message_count += 1
+        head = MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, sequence, log_time,
+                                 publish_time)
+        self.add_message_block(head + data, log_time, ((channel_id, 0),))
 
-        if chunk.num_messages == 0:
-            chunk.message_start_time = log_time
-        elif log_time < chunk.message_start_time:
-            chunk.message_start_time = log_time
-        if log_time > chunk.message_end_time:
-            chunk.message_end_time = log_time
-        index = chunk.message_indices.get(channel_id)
-        if index is None:
-            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
-        buffer = chunk.record_writer._buffer
-        offset = buffer.tell()
-        index.records.append((log_time, offset))
-        chunk.num_messages += 1
-        buffer.write(MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, sequence,
-                                        log_time, publish_time))
-        buffer.write(data)
-        if offset + 9 + _MESSAGE_FIXED_LEN + len(data) > self._Writer__chunk_size:
-            self._Writer__finalize_chunk()
-
-    def add_message_block(self, block: bytes, log_time: int, records: list[tuple[int, int]]) -> None:
+    def add_message_block(self, block: bytes, log_time: int, records: Sequence[tuple[int, int]]) -> None:
         """Append several complete Message records at once (chunked files only): ``block`` holds
         them back to back, all with log time ``log_time``; ``records`` lists (channel id, offset of
         the record in ``block``). Statistics and the chunk's message index are updated as
@@ -79,18 +62,8 @@ class FastMessageWriter(Writer):
         if not chunk:
             raise RuntimeError("add_message_block: needs a chunked writer")
         stats = self._Writer__statistics
-        if stats.message_count == 0:
-            stats.message_start_time = log_time
-        elif log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        if chunk.num_messages == 0:
-            chunk.message_start_time = log_time
-        elif log_time < chunk.message_start_time:
-            chunk.message_start_time = log_time
-        if log_time > chunk.message_end_time:
-            chunk.message_end_time = log_time
+        _extend_time_range(stats, stats.message_count == 0, log_time)
+        _extend_time_range(chunk, chunk.num_messages == 0, log_time)
         buffer = chunk.record_writer._buffer
         start = buffer.tell()
         counts, indices = stats.channel_message_counts, chunk.message_indices
