@@ -80,18 +80,6 @@ def sample_to_joint_state(sample: JointSample, joint_names: Sequence[str], dt_s:
     return msg
 
 
-def joint_state_to_sample(msg: JointState, dt_s: float) -> JointSample:
-    t_ns = stamp_ns(msg.header.stamp)
-    dt_ns = int(round(dt_s * 1e9))
-    return JointSample(
-        step=int(round(t_ns / dt_ns)),
-        time_s=t_ns * 1e-9,
-        position=np.asarray(msg.position, dtype=float),
-        velocity=np.asarray(msg.velocity, dtype=float),
-        effort=np.asarray(msg.effort, dtype=float),
-    )
-
-
 # --- labelled Float64MultiArray ---------------------------------------------------------------
 def _labelled_msg(layout: Layout) -> Float64MultiArray:
     msg = Float64MultiArray()

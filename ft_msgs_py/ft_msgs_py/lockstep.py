@@ -27,7 +27,6 @@ from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.message_types import message_class
-from ft_msgs_py.samples import JointSample
 from ft_msgs_py.wire import WireEncoder, decode_joint_state
 
 V = TypeVar("V")
@@ -100,12 +99,6 @@ def initial_mode(scenario: Mapping[str, Any]) -> SupervisorOutput:
     names = scenario["robot"]["joint_names"]
     active = np.array([j in scenario["trajectory"]["joints"] for j in names])
     return SupervisorOutput.initial(len(names), Strategy.from_name(scenario["recovery"]["strategy"]), active)
-
-
-def normalize_sample(sample: JointSample, dt_s: float) -> JointSample:
-    """The sample as the simulator core made it: time_s = step * dt (the stamp's ns rounding undone)."""
-    sample.time_s = sample.step * dt_s
-    return sample
 
 
 _U32 = struct.Struct("<I")
