@@ -55,7 +55,11 @@ def test_killed_controller_triggers_the_safe_brake(graph_api: Any, launch_graph:
     assert all(a["health"] == ActuatorHealth.HEALTHY.name for a in actuators)  # nominal run: no fault
     events = [json.loads(m.data) for m in obs.decoded(T.EVENTS)]
     timeout = [e for e in events if e["event"] == "PEER_TIMEOUT"]
-    assert len(timeout) == 1 and timeout[0]["peers"] == [T.CONTROLLER_NODE]
+    # The controller is named first. A SIGKILL in the middle of its publish of command k-1 can leave
+    # the supervisor without it (a reliable resend dies with the writer): the supervisor then cannot
+    # answer step k either, and is named too. The planner never waits for commands.
+    assert len(timeout) == 1 and timeout[0]["peers"][0] == T.CONTROLLER_NODE, timeout
+    assert set(timeout[0]["peers"]) <= {T.CONTROLLER_NODE, T.SUPERVISOR_NODE}, timeout
     assert any(e["event"] == "SAFE_STOP" for e in events)
     last_step = timeout[0]["step"]
 
