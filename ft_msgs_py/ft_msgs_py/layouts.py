@@ -13,6 +13,7 @@ Joint vectors are in the robot's joint order (``joint_names`` of the scenario); 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cache, cached_property
 
 import numpy as np
 
@@ -25,22 +26,28 @@ class Layout:
 
     fields: tuple[tuple[str, int], ...]
 
-    @property
+    @cached_property
     def size(self) -> int:
         return sum(s for _, s in self.fields)
 
-    def slices(self) -> dict[str, slice]:
+    @cached_property
+    def _slices(self) -> dict[str, slice]:
         out, i = {}, 0
         for name, size in self.fields:
             out[name] = slice(i, i + size)
             i += size
         return out
 
+    def slices(self) -> dict[str, slice]:
+        """name -> slice of the flat array (computed once per layout; do not modify)."""
+        return self._slices
+
     def check(self, data: np.ndarray, what: str) -> None:
         if data.shape != (self.size,):
             raise ValueError(f"{what}: expected {self.size} values {self.fields}, got {data.shape}")
 
 
+@cache
 def supervisor_layout(n: int) -> Layout:
     """Layout of ``/ft/supervisor/mode`` (``SupervisorOutput``) for an n-joint robot."""
     return Layout(
@@ -65,6 +72,7 @@ def supervisor_layout(n: int) -> Layout:
     )
 
 
+@cache
 def desired_layout(n: int) -> Layout:
     """Layout of ``/ft/desired_state`` (``DesiredState``)."""
     return Layout(
@@ -118,26 +126,17 @@ class SupervisorOutput:
         return cls(-1, Stage.NORMAL, strategy, z.copy(), z.copy(), z.copy(), act, np.ones(n))
 
     def to_array(self) -> np.ndarray:
+        """The flat array of ``supervisor_layout(n)``, filled field by field (no concatenation)."""
         n = self.failed.shape[0]
-        return np.concatenate(
-            [
-                [self.step, int(self.stage), int(self.strategy), self.failure_count],
-                self.failed,
-                self.brake,
-                self.lock,
-                self.active,
-                self.weights,
-                [
-                    self.failure_step,
-                    self.detected_step,
-                    self.emergency_end_step,
-                    self.recovery_end_step,
-                    self.target_path_time_s,
-                    self.path_time_offset_s,
-                    float(self.safe_stop),
-                ],
-            ]
-        ).astype(float).reshape(supervisor_layout(n).size)
+        out = np.empty(supervisor_layout(n).size)
+        out[:4] = (self.step, int(self.stage), int(self.strategy), self.failure_count)
+        i = 4
+        for part in (self.failed, self.brake, self.lock, self.active, self.weights):
+            out[i:i + n] = part
+            i += n
+        out[i:] = (self.failure_step, self.detected_step, self.emergency_end_step, self.recovery_end_step,
+                   self.target_path_time_s, self.path_time_offset_s, float(self.safe_stop))
+        return out
 
     @classmethod
     def from_array(cls, data: np.ndarray, n: int) -> SupervisorOutput:
