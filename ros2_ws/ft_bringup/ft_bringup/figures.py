@@ -66,6 +66,19 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def _finish_stacked(fig: plt.Figure, axes: Sequence[plt.Axes], rec: RunRecord, ylabels: Sequence[str],
+                    title: str, path: Path) -> Path:
+    """Stacked time-series panels: the stages shaded, a y label each, title and legend on top, saved."""
+    for ax, ylabel in zip(axes, ylabels, strict=True):
+        _shade(ax, rec)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("time [s]")
+    return _save(fig, path)
+
+
 def joint_figure(recs: Sequence[RunRecord], joint: int, title: str, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4))
     _shade(ax, recs[0])
@@ -96,14 +109,8 @@ def ee_figure(recs: Sequence[RunRecord], which: str, title: str, path: Path) -> 
             line = ax.plot(rec.time_s, data[:, i], lw=1, label=_label(rec))[0]
             if ref is not None:
                 ax.plot(rec.time_s, ref[:, i], "--", color=line.get_color(), lw=0.8, label="path reference")
-    for i, ax in enumerate(axes):
-        _shade(ax, recs[0])
-        ax.set_ylabel(f"{comps[i]} [{units[i]}]")
-        ax.grid(alpha=0.3)
-    axes[0].set_title(title)
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+    return _finish_stacked(fig, axes, recs[0], [f"{c} [{u}]" for c, u in zip(comps, units, strict=True)],
+                           title, path)
 
 
 def path_figure(recs: Sequence[RunRecord], title: str, path: Path) -> Path:
@@ -129,14 +136,7 @@ def torque_figure(recs: Sequence[RunRecord], title: str, path: Path) -> Path:
     for rec in recs:
         for i, ax in enumerate(axes):
             ax.plot(rec.time_s, rec.effort[:, i], lw=0.8, label=_label(rec))
-    for i, ax in enumerate(axes):
-        _shade(ax, recs[0])
-        ax.set_ylabel(f"{names[i]} [N m]")
-        ax.grid(alpha=0.3)
-    axes[0].set_title(title)
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+    return _finish_stacked(fig, axes, recs[0], [f"{name} [N m]" for name in names], title, path)
 
 
 def run_figures(recs: Sequence[RunRecord], out_dir: Path) -> list[Path]:
