@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import threading
 from collections.abc import Callable, Mapping, Sequence
+from functools import cache
 from typing import Any, TypeVar
 
 import numpy as np
@@ -113,6 +114,7 @@ def msg_to_desired(msg: Float64MultiArray, n: int) -> DesiredState:
     return DesiredState.from_array(np.asarray(msg.data, dtype=float), n)
 
 
+@cache
 def truth_layout(n: int) -> Layout:
     return Layout((("step", 1), ("health", n)))
 

@@ -140,27 +140,33 @@ class SupervisorOutput:
 
     @classmethod
     def from_array(cls, data: np.ndarray, n: int) -> SupervisorOutput:
+        """The record of a flat ``supervisor_layout(n)`` array (the inverse of ``to_array``).
+
+        Read in the layout's order in three blocks (the scalars as Python numbers, the four flag
+        vectors from one comparison): about 4 us instead of 10 us field by field."""
         data = np.asarray(data, dtype=float)
-        layout = supervisor_layout(n)
-        layout.check(data, "/ft/supervisor/mode")
-        s = layout.slices()
+        supervisor_layout(n).check(data, "/ft/supervisor/mode")
+        step, stage, strategy, failure_count = data[:4].tolist()
+        flags = data[4:4 + 4 * n] > 0.5  # failed, brake, lock, active
+        (failure_step, detected_step, emergency_end_step, recovery_end_step, target_path_time_s,
+         path_time_offset_s, safe_stop) = data[4 + 5 * n:].tolist()
         return cls(
-            step=int(data[s["step"]][0]),
-            stage=Stage(int(data[s["stage"]][0])),
-            strategy=Strategy(int(data[s["strategy"]][0])),
-            failure_count=int(data[s["failure_count"]][0]),
-            failed=data[s["failed"]] > 0.5,
-            brake=data[s["brake"]] > 0.5,
-            lock=data[s["lock"]] > 0.5,
-            active=data[s["active"]] > 0.5,
-            weights=data[s["weights"]].copy(),
-            failure_step=int(data[s["failure_step"]][0]),
-            detected_step=int(data[s["detected_step"]][0]),
-            emergency_end_step=int(data[s["emergency_end_step"]][0]),
-            recovery_end_step=int(data[s["recovery_end_step"]][0]),
-            target_path_time_s=float(data[s["target_path_time_s"]][0]),
-            path_time_offset_s=float(data[s["path_time_offset_s"]][0]),
-            safe_stop=bool(data[s["safe_stop"]][0] > 0.5),
+            step=int(step),
+            stage=_code(Stage, stage),
+            strategy=_code(Strategy, strategy),
+            failure_count=int(failure_count),
+            failed=flags[:n],
+            brake=flags[n:2 * n],
+            lock=flags[2 * n:3 * n],
+            active=flags[3 * n:],
+            weights=data[4 + 4 * n:4 + 5 * n].copy(),
+            failure_step=int(failure_step),
+            detected_step=int(detected_step),
+            emergency_end_step=int(emergency_end_step),
+            recovery_end_step=int(recovery_end_step),
+            target_path_time_s=target_path_time_s,
+            path_time_offset_s=path_time_offset_s,
+            safe_stop=safe_stop > 0.5,
         )
 
 
@@ -196,18 +202,31 @@ class DesiredState:
 
     @classmethod
     def from_array(cls, data: np.ndarray, n: int) -> DesiredState:
-        data = np.asarray(data, dtype=float)
-        layout = desired_layout(n)
-        layout.check(data, "/ft/desired_state")
-        s = layout.slices()
+        """The record of a flat ``desired_layout(n)`` array; its vectors are views of one copy."""
+        data = np.array(data, dtype=float)  # a copy: the record owns its values
+        desired_layout(n).check(data, "/ft/desired_state")
+        i = 1 + 4 * n
         return cls(
-            step=int(data[s["step"]][0]),
-            position=data[s["position"]].copy(),
-            velocity=data[s["velocity"]].copy(),
-            acceleration=data[s["acceleration"]].copy(),
-            controlled=data[s["controlled"]] > 0.5,
-            path_time_s=float(data[s["path_time_s"]][0]),
-            ee_pose=data[s["ee_pose"]].copy(),
-            ee_velocity=data[s["ee_velocity"]].copy(),
-            ee_acceleration=data[s["ee_acceleration"]].copy(),
+            step=int(data[0]),
+            position=data[1:1 + n],
+            velocity=data[1 + n:1 + 2 * n],
+            acceleration=data[1 + 2 * n:1 + 3 * n],
+            controlled=data[1 + 3 * n:i] > 0.5,
+            path_time_s=float(data[i]),
+            ee_pose=data[i + 1:i + 4],
+            ee_velocity=data[i + 4:i + 7],
+            ee_acceleration=data[i + 7:i + 10],
         )
+
+
+_CODES: dict[type, dict[float, object]] = {}
+
+
+def _code(kind: type, value: float):  # noqa: ANN202 -- returns a member of ``kind``
+    """The member of the IntEnum ``kind`` whose value is ``value`` (a float from the array); a cached
+    lookup, ``kind(int(value))`` (ValueError) for anything else."""
+    table = _CODES.get(kind)
+    if table is None:
+        table = _CODES[kind] = {float(m): m for m in kind}
+    member = table.get(value)
+    return member if member is not None else kind(int(value))

@@ -111,10 +111,22 @@ class ArrayMessage:
     data: np.ndarray
 
 
+#: Layouts already parsed: message length -> (the bytes before ``data``'s values, data offset, count).
+_F64_HEADERS: dict[int, tuple[bytes, int, int]] = {}
+_F64_HEADERS_MAX = 64
+
+
 def float64_multiarray_data(cdr: bytes) -> np.ndarray:
     """The ``data`` of a serialized std_msgs/Float64MultiArray (CDR little endian, as rclpy publishes
-    it), without building the layout's Python objects: about 6 us instead of 20 to 40 us for
-    ``deserialize_message`` of a labelled layout. Raises ValueError on anything else."""
+    it), without building the layout's Python objects. Raises ValueError on anything else.
+
+    A topic's messages share their layout (labels, sizes, count), hence every byte before the values:
+    once a message of that length was parsed, a message that starts with the same bytes has its
+    values at the same offset (about 1 us instead of 4; ``deserialize_message`` of a labelled layout
+    takes 20 to 40 us)."""
+    hit = _F64_HEADERS.get(len(cdr))
+    if hit is not None and cdr.startswith(hit[0]):
+        return np.frombuffer(cdr, "<f8", hit[2], hit[1]).copy()
 
     def align(pos: int, n: int) -> int:  # CDR alignment is relative to the body (after 4 bytes)
         return 4 + ((pos - 4 + n - 1) // n) * n
@@ -133,9 +145,12 @@ def float64_multiarray_data(cdr: bytes) -> np.ndarray:
         pos = align(pos + 4, 8)
         if pos + 8 * count > len(cdr):
             raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
-        return np.frombuffer(cdr, "<f8", count, pos).copy()
+        values = np.frombuffer(cdr, "<f8", count, pos).copy()
     except (struct.error, ValueError) as exc:
         raise ValueError(f"not a serialized std_msgs/Float64MultiArray ({exc})") from None
+    if len(_F64_HEADERS) < _F64_HEADERS_MAX:
+        _F64_HEADERS[len(cdr)] = (bytes(cdr[:pos]), pos, count)
+    return values
 
 
 class StepBuffer(Generic[V]):
@@ -244,14 +259,20 @@ class LockstepNode(node_common.GraphNode):
         ``extra_subscribers`` outside ones (not on /clock)."""
         info = T.TOPIC_BY_NAME[topic]
         pub = self.create_publisher(message_class(info.type_name), topic, info.qos)
+        if self.bus is not None and self.bus.carries(topic):
+            pub = self.bus.publisher(pub)
         extra = 0 if topic == T.CLOCK else self.extra_subscribers
         self.readiness.expect_publisher(pub, expected_subscribers(topic, self.graph_nodes) + extra)
         return pub
 
     def contract_subscription(self, topic: str, callback: Any, raw: bool = False):  # noqa: ANN201
-        """A subscription to a contract topic (``raw``: the callback gets the CDR bytes)."""
+        """A subscription to a contract topic (``raw``: the callback gets the CDR bytes); in-process
+        (no DDS endpoint) when the node is on a bus that carries ``topic`` (raw only)."""
         info = T.TOPIC_BY_NAME[topic]
-        sub = self.create_subscription(message_class(info.type_name), topic, callback, info.qos, raw=raw)
+        if raw and self.bus is not None and self.bus.carries(topic):
+            sub = self.bus.subscribe(topic, callback)
+        else:
+            sub = self.create_subscription(message_class(info.type_name), topic, callback, info.qos, raw=raw)
         self.readiness.expect_subscription(sub, expected_publishers(topic, self.graph_nodes))
         return sub
 

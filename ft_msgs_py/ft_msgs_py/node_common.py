@@ -34,6 +34,8 @@ from rclpy.subscription import Subscription
 from rclpy.task import Future
 from std_msgs.msg import String
 
+from ft_msgs_py.local_bus import LocalPublisher, LocalSubscription, bus_of
+
 #: Readiness reports of the graph's nodes (std_msgs/String, data = node name).
 READY_TOPIC = "/ft/graph/ready"
 READY_QOS = QoSProfile(
@@ -53,6 +55,9 @@ EXIT_ERROR = 5  # an exception in a node (bad parameter, core error)
 SPIN_TIMEOUT_S = 0.05
 #: Period [s wall] of the nodes' ``tick()`` (peer timeouts, readiness) in the executor loop.
 TICK_PERIOD_S = 0.01
+#: While in-process messages keep the loop busy (``LocalBus``), how often [s wall] it still lets DDS
+#: events in (outside nodes, services): one ``spin_once`` per period.
+BUS_DDS_PERIOD_S = 0.1
 #: Longest teardown [s wall] once the loop (and a recorder's drain) ended: publishers flushed, files
 #: closed, executor and nodes destroyed, context shut down. DDS teardown can block in C, where no
 #: signal reaches Python; past this the watchdog prints where it hung and ends the process with the
@@ -204,12 +209,12 @@ class Expectation:
     """What one endpoint needs to be matched: a publisher with >= ``count`` subscriptions, or a
     subscription with >= ``count`` publishers."""
 
-    endpoint: Publisher | Subscription
+    endpoint: Publisher | Subscription | LocalPublisher | LocalSubscription
     count: int
     topic: str
 
     def matched(self) -> int:
-        if isinstance(self.endpoint, Publisher):
+        if isinstance(self.endpoint, Publisher | LocalPublisher):
             return self.endpoint.get_subscription_count()
         return self.endpoint.get_publisher_count()
 
@@ -226,11 +231,11 @@ class Readiness:
     reported: bool = False
     publisher: Publisher | None = None
 
-    def expect_publisher(self, pub: Publisher, subscribers: int) -> None:
+    def expect_publisher(self, pub: Publisher | LocalPublisher, subscribers: int) -> None:
         if subscribers > 0:
             self.expectations.append(Expectation(pub, subscribers, pub.topic_name))
 
-    def expect_subscription(self, sub: Subscription, publishers: int = 1) -> None:
+    def expect_subscription(self, sub: Subscription | LocalSubscription, publishers: int = 1) -> None:
         if publishers > 0:
             self.expectations.append(Expectation(sub, publishers, sub.topic_name))
 
@@ -272,6 +277,8 @@ class GraphNode(Node):
         super().__init__(name, context=context, **kwargs)  # type: ignore[arg-type]
         self.finished = False
         self.exit_code = EXIT_OK
+        #: In-process delivery of the contract topics (the composed layout), or None (DDS only).
+        self.bus = bus_of(context)
 
     def tick(self) -> None:
         """Called by the executor loop every TICK_PERIOD_S (override)."""
@@ -342,8 +349,19 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
             executor.add_node(node)
         next_tick = 0.0
         never = Future()  # spin for TICK_PERIOD_S at a time: the events between stay in the executor
+        bus = bus_of(context)
+        next_dds = 0.0
         while not stop.requested:
-            executor.spin_until_future_complete(never, timeout_sec=TICK_PERIOD_S)
+            if bus is None:
+                executor.spin_until_future_complete(never, timeout_sec=TICK_PERIOD_S)
+            elif bus.pending():  # in-process messages for a slice; what came over DDS now and then
+                bus.refresh_outside()
+                bus.drain(time.monotonic() + TICK_PERIOD_S)
+                if time.monotonic() >= next_dds:  # a spin_once costs up to 0.6 ms here
+                    next_dds = time.monotonic() + BUS_DDS_PERIOD_S
+                    executor.spin_once(timeout_sec=0)
+            else:  # idle: DDS events until a callback queues an in-process message
+                executor.spin_until_future_complete(bus.wake_future(), timeout_sec=TICK_PERIOD_S)
             now = time.monotonic()
             if now >= next_tick:  # timeouts and readiness need no finer grain than TICK_PERIOD_S
                 next_tick = now + TICK_PERIOD_S
@@ -356,7 +374,11 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
         watchdog.phase = "drain"
         watchdog.arm(TEARDOWN_WATCHDOG_S + drain_s)
         stopped_at = time.monotonic()
+        if bus is not None:  # what the nodes published last still reaches the recorder
+            bus.drain(stopped_at + TEARDOWN_WATCHDOG_S / 2)
         while any(n.draining(time.monotonic() - stopped_at) for n in nodes):
+            if bus is not None and bus.pending():
+                bus.drain(time.monotonic() + SPIN_TIMEOUT_S)
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         watchdog.phase = "flush_publishers"
         watchdog.arm(TEARDOWN_WATCHDOG_S)

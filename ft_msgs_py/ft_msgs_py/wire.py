@@ -114,10 +114,43 @@ _U32 = struct.Struct("<I")
 _STAMP_STRUCT = struct.Struct("<iI")
 
 
+#: JointState layouts already parsed: length -> (bytes from frame_id to the position values, the
+#: three (count offset, count bytes, values offset, count) of position, velocity, effort).
+_JS_LAYOUTS: dict[int, tuple[bytes, tuple[tuple[int, bytes, int, int], ...]]] = {}
+_JS_LAYOUTS_MAX = 64
+
+
 def decode_joint_state(cdr: bytes, dt_s: float) -> JointSample:
     """The sample of a serialized sensor_msgs/JointState (little-endian CDR): step = stamp / dt
     rounded, time_s = step x dt, position, velocity and effort as float arrays. Raises ValueError on
-    bytes that are not one."""
+    bytes that are not one.
+
+    A message of a length already parsed whose bytes after the stamp up to the position values
+    (frame_id, names, position count) and whose velocity and effort counts are the same has its values
+    at the same offsets (about 2 us instead of 5)."""
+    hit = _JS_LAYOUTS.get(len(cdr))
+    if hit is not None and cdr.startswith(b"\x00\x01") and cdr.startswith(hit[0], 12):
+        arrays = []
+        for count_at, count_bytes, values_at, count in hit[1]:
+            if cdr[count_at:count_at + 4] != count_bytes:
+                break
+            arrays.append(np.frombuffer(cdr, "<f8", count, values_at).copy())
+        else:
+            return _sample(cdr, dt_s, *arrays)
+    return _decode_joint_state_parsed(cdr, dt_s)
+
+
+def _sample(cdr: bytes, dt_s: float, position: np.ndarray, velocity: np.ndarray,
+            effort: np.ndarray) -> JointSample:
+    sec, nanosec = _STAMP_STRUCT.unpack_from(cdr, 4)
+    dt_ns = int(round(dt_s * 1e9))
+    step = int(round((sec * 1_000_000_000 + nanosec) / dt_ns))
+    return JointSample(step=step, time_s=step * dt_s, position=position, velocity=velocity, effort=effort)
+
+
+def _decode_joint_state_parsed(cdr: bytes, dt_s: float) -> JointSample:
+    """``decode_joint_state`` by walking the CDR (and remembering the layout)."""
+    slots: list[tuple[int, bytes, int, int]] = []
 
     def align(pos: int, n: int) -> int:  # CDR alignment is relative to the body (after 4 bytes)
         return 4 + ((pos - 4 + n - 1) // n) * n
@@ -129,10 +162,12 @@ def decode_joint_state(cdr: bytes, dt_s: float) -> JointSample:
 
     def doubles(pos: int) -> tuple[np.ndarray, int]:
         pos = align(pos, 4)
+        count_at = pos
         (count,) = _U32.unpack_from(cdr, pos)
         pos = align(pos + 4, 8) if count else pos + 4
         if pos + 8 * count > len(cdr):
             raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
+        slots.append((count_at, bytes(cdr[count_at:count_at + 4]), pos, count))
         return np.frombuffer(cdr, "<f8", count, pos).copy(), pos + 8 * count
 
     try:
@@ -150,6 +185,6 @@ def decode_joint_state(cdr: bytes, dt_s: float) -> JointSample:
         effort, pos = doubles(pos)
     except (struct.error, ValueError) as exc:
         raise ValueError(f"not a serialized sensor_msgs/JointState ({exc})") from None
-    dt_ns = int(round(dt_s * 1e9))
-    step = int(round((sec * 1_000_000_000 + nanosec) / dt_ns))
-    return JointSample(step=step, time_s=step * dt_s, position=position, velocity=velocity, effort=effort)
+    if len(_JS_LAYOUTS) < _JS_LAYOUTS_MAX:
+        _JS_LAYOUTS[len(cdr)] = (bytes(cdr[12:slots[0][0] + 4]), tuple(slots))
+    return _sample(cdr, dt_s, position, velocity, effort)

@@ -149,11 +149,8 @@ def test_every_declared_parameter_is_in_the_shipped_file(tmp_path: Path, domain_
         context.try_shutdown()
 
 
-def test_composed_nodes_share_one_clock_subscription(tmp_path: Path, domain_id: int) -> None:
-    """In the one-process layout one TimeSource drives every node's clock: /clock has two subscriptions
-    (that TimeSource and the recorder's), and each node's clock follows a published /clock."""
-    from rosgraph_msgs.msg import Clock
-
+def _composed(tmp_path: Path, domain_id: int, intra_process: bool) -> tuple[Any, list[node_common.GraphNode]]:
+    """The five nodes of a 10 ms run built in one context, as the composed process builds them."""
     from ft_bringup.composed import build_nodes
     from ft_msgs_py.scenario import dump_scenario, load_scenario
 
@@ -162,9 +159,28 @@ def test_composed_nodes_share_one_clock_subscription(tmp_path: Path, domain_id: 
     paths = graph_runner.write_params(tmp_path, tmp_path / "s.yaml", nodes, mcap_path=tmp_path / "run.mcap",
                                       timing_file=tmp_path / "t.json")
     context = node_common.init_context(["x", "--ros-args", "--params-file", str(paths["all"])], domain_id=domain_id)
-    built: list[node_common.GraphNode] = []
     try:
-        built = build_nodes(context, nodes)
+        return context, build_nodes(context, nodes, intra_process=intra_process)
+    except Exception:
+        context.try_shutdown()
+        raise
+
+
+def _teardown(context: Any, built: list[node_common.GraphNode]) -> None:
+    for node in built:
+        node.close()
+        node.destroy_node()
+    context.try_shutdown()
+
+
+def test_composed_nodes_over_dds_share_one_clock_subscription(tmp_path: Path, domain_id: int) -> None:
+    """Without the bus one TimeSource drives every node's clock: /clock has two subscriptions (that
+    TimeSource and the recorder's), and each node's clock follows a published /clock."""
+    from rosgraph_msgs.msg import Clock
+
+    context, built = _composed(tmp_path, domain_id, intra_process=False)
+    try:
+        assert all(n.bus is None for n in built)
         executor = node_common.make_executor(context)
         for node in built:
             executor.add_node(node)
@@ -181,10 +197,99 @@ def test_composed_nodes_share_one_clock_subscription(tmp_path: Path, domain_id: 
         assert node_common.spin_until(executor, all_follow, 20.0), [n.get_clock().now() for n in built]
         executor.shutdown(timeout_sec=1.0)
     finally:
+        _teardown(context, built)
+
+
+def test_composed_nodes_on_the_bus_have_no_dds_subscriptions_and_follow_the_simulators_clock(
+        tmp_path: Path, domain_id: int) -> None:
+    """Intra-process: the contract topics have no DDS subscription in the process (so nothing comes
+    back twice), readiness counts the in-process ends, and /clock on the bus sets every node's clock."""
+    import time
+
+    context, built = _composed(tmp_path, domain_id, intra_process=True)
+    try:
+        bus = built[0].bus
+        assert bus is not None and all(n.bus is bus for n in built)
+        assert bus.topics == {t.name for t in T.TOPICS}
+        for topic in bus.topics:
+            assert built[0].count_subscribers(topic) == 0, topic
+            assert bus.subscriber_count(topic) == lockstep.subscribers_of(topic, lockstep.GRAPH_NODES) + (
+                1 if topic == T.CLOCK else 0), topic  # + the clock driver
+        sim = next(n for n in built if n.get_name() == T.SIMULATOR_NODE)
+        assert sim.pub_joints.get_subscription_count() == 4  # controller, supervisor, planner, recorder
         for node in built:
-            node.close()
-            node.destroy_node()
-        context.try_shutdown()
+            assert node.readiness.unmet() == [], (node.get_name(), node.readiness.unmet())
+        expected = 12 * 1_000_000_000 + 345
+        sim.pub_clock.publish(sim.wire.clock(expected))
+        assert all(n.get_clock().now().nanoseconds != expected for n in built)  # queued, not called
+        assert bus.drain(time.monotonic() + 5.0) == 2  # the clocks and the recorder
+        assert all(n.get_clock().now().nanoseconds == expected for n in built)
+    finally:
+        _teardown(context, built)
+
+
+def test_bus_publisher_copies_to_dds_only_for_an_outside_subscriber(tmp_path: Path, domain_id: int) -> None:
+    """rclcpp's intra-process rule: the bus's publisher writes to DDS only while an outside
+    subscription is matched, and that subscriber gets the same bytes as the in-process ones."""
+    import time
+
+    from sensor_msgs.msg import JointState
+
+    from ft_msgs_py.samples import JointSample
+
+    context, built = _composed(tmp_path, domain_id, intra_process=True)
+    outside_ctx = node_common.init_context([], domain_id=domain_id)
+    try:
+        sim = next(n for n in built if n.get_name() == T.SIMULATOR_NODE)
+        bus = sim.bus
+        assert sim.pub_joints.outside == 0
+        sample = JointSample(3, 0.003, np.arange(4.0), np.ones(4), np.zeros(4))
+        data = sim.wire.joint_states(sample)
+        sim.pub_joints.publish(data)  # nobody outside: the bus only
+        got_local = []
+        bus.subscribe(T.JOINT_STATES, got_local.append)
+        outside = node_common.GraphNode("ft_outside_observer", context=outside_ctx)
+        received: list[bytes] = []
+        outside.create_subscription(JointState, T.JOINT_STATES, received.append, T.LOCKSTEP_QOS, raw=True)
+        executor = node_common.make_executor(outside_ctx)
+        executor.add_node(outside)
+        assert node_common.spin_until(executor, lambda: sim.pub_joints.get_subscription_count() == 6, 20.0)
+        assert sim.pub_joints.outside == 1
+        sim.pub_joints.publish(data)
+        assert node_common.spin_until(executor, lambda: len(received) >= 1, 20.0)
+        bus.drain(time.monotonic() + 5.0)
+        assert received == [data]  # the first publish, before the match, never went to DDS
+        assert got_local == [data]  # in-process: once, not again over DDS
+        executor.shutdown(timeout_sec=1.0)
+        outside.destroy_node()
+    finally:
+        outside_ctx.try_shutdown()
+        _teardown(context, built)
+
+
+def test_local_bus_queues_in_order_and_wakes_an_idle_loop() -> None:
+    """Callbacks run from ``drain`` in publish order (one publisher's callbacks may publish more),
+    never inside ``deliver``; the wake future completes on the first message of an empty bus."""
+    from ft_msgs_py.local_bus import LocalBus
+
+    bus = LocalBus(["/a", "/b"])
+    seen: list[tuple[str, bytes]] = []
+
+    def on_a(data: bytes) -> None:
+        seen.append(("a", data))
+        bus.deliver("/b", data + b"!")
+
+    bus.subscribe("/a", on_a)
+    bus.subscribe("/b", lambda d: seen.append(("b", d)))
+    wake = bus.wake_future()
+    assert not wake.done()
+    bus.deliver("/a", b"1")
+    bus.deliver("/a", b"2")
+    assert wake.done() and seen == [] and bus.pending() == 2
+    assert bus.drain(float("inf")) == 4
+    assert seen == [("a", b"1"), ("a", b"2"), ("b", b"1!"), ("b", b"2!")]
+    assert bus.pending() == 0 and not bus.wake_future().done()
+    assert bus.carries("/a") and not bus.carries("/nobody-listens")
 
 
 # --- process tools --------------------------------------------------------------------------------

@@ -1,9 +1,11 @@
-"""The run log's two fast paths against the libraries they stand in for: ``FastMessageWriter`` writes
-the same file as mcap's Writer, ``FixedShapeSerializer`` the same bytes as rclpy (padding aside)."""
+"""The run log's and the messages' fast paths against what they stand in for: ``FastMessageWriter``
+writes the same file as mcap's Writer, ``FixedShapeSerializer`` the same bytes as rclpy (padding
+aside), the cached decoders the same values as a full parse."""
 
 from __future__ import annotations
 
 import io
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -11,12 +13,13 @@ import pytest
 from mcap.writer import CompressionType, Writer
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from ft_bringup.bag import serialize
 from ft_bringup.bag.fast_mcap import FastMessageWriter
 from ft_msgs_py import convert
 from ft_msgs_py.cdr_size import padding
-from ft_msgs_py.codes import Strategy
+from ft_msgs_py.codes import Stage, Strategy
 from ft_msgs_py.fixed_shape import FixedShapeSerializer
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput, desired_layout
 from ft_msgs_py.samples import FaultTruth, JointSample
@@ -120,6 +123,78 @@ def test_decode_joint_state_reads_any_joint_state() -> None:
     np.testing.assert_array_equal(sample.effort, [0.5, -0.5, 9.0])
     with pytest.raises(ValueError, match="not a serialized sensor_msgs/JointState"):
         decode_joint_state(serialize(msg)[:30], 1e-3)
+
+
+def test_layout_caches_decode_like_a_full_parse() -> None:
+    """The decoders remember a topic's layout by its bytes: messages of the same shape decode from
+    the cache, and one of the same length but another layout (other names, counts, labels) is parsed
+    again, not read at the remembered offsets."""
+    from std_msgs.msg import MultiArrayDimension
+
+    from ft_msgs_py.lockstep import float64_multiarray_data
+
+    def joint_state(names: list[str], pos: list[float], vel: list[float], eff: list[float]) -> bytes:
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 1, 5_000_000
+        msg.name, msg.position, msg.velocity, msg.effort = names, pos, vel, eff
+        return serialize(msg)
+
+    first = joint_state(["ab", "cd"], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    again = joint_state(["ab", "cd"], [7.0, 8.0], [9.0, 10.0], [11.0, 12.0])
+    renamed = joint_state(["ax", "cy"], [1.0, 2.0], [3.0, 4.0], [5.0, 6.0])
+    later = joint_state(["ab", "cd"], [1.0, 2.0], [3.0], [4.0, 5.0, 6.0])  # same length, later counts
+    shifted = joint_state(["ab", "cd"], [1.0, 2.0, 3.0], [4.0], [5.0, 6.0])
+    assert len(first) == len(again) == len(renamed) == len(later) == len(shifted)
+    for data, pos, vel, eff in ((first, [1, 2], [3, 4], [5, 6]), (again, [7, 8], [9, 10], [11, 12]),
+                                (later, [1, 2], [3], [4, 5, 6]), (renamed, [1, 2], [3, 4], [5, 6]),
+                                (shifted, [1, 2, 3], [4], [5, 6])):
+        sample = decode_joint_state(data, 1e-3)
+        assert sample.step == 1005
+        np.testing.assert_array_equal(sample.position, pos)
+        np.testing.assert_array_equal(sample.velocity, vel)
+        np.testing.assert_array_equal(sample.effort, eff)
+
+    def array(label: str, values: list[float]) -> bytes:
+        msg = Float64MultiArray(data=values)
+        msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
+        return serialize(msg)
+
+    cases = [array("ab", [1.0, 2.0]), array("ab", [3.0, 4.0]), array("abcdefgh", [5.0]),
+             array("abcd", [6.0, 7.0])]
+    cases.append(cases[0][:-16] + struct.pack("<dd", -1.0, -2.0))  # the cached header, new values
+    for data in cases:
+        np.testing.assert_array_equal(float64_multiarray_data(data),
+                                      np.asarray(deserialize_message(data, Float64MultiArray).data))
+
+
+def test_supervisor_output_and_desired_state_round_trip_their_arrays() -> None:
+    """from_array is the inverse of to_array, field by field, including NaN times and codes."""
+    rng = np.random.default_rng(11)
+    n = 4
+    mode = SupervisorOutput(4900, Stage.EMERGENCY, Strategy.REJOIN, rng.uniform(size=n) > 0.5,
+                            rng.uniform(size=n) > 0.5, rng.uniform(size=n) > 0.5, rng.uniform(size=n) > 0.5,
+                            rng.uniform(size=n), failure_count=1, failure_step=4700, detected_step=4900,
+                            target_path_time_s=float("nan"), path_time_offset_s=0.25, safe_stop=True)
+    back = SupervisorOutput.from_array(mode.to_array(), n)
+    assert back.stage is Stage.EMERGENCY and back.strategy is Strategy.REJOIN and back.safe_stop is True
+    for name in ("step", "failure_count", "failure_step", "detected_step", "emergency_end_step",
+                 "recovery_end_step", "path_time_offset_s"):
+        assert getattr(back, name) == getattr(mode, name), name
+    assert np.isnan(back.target_path_time_s)
+    for name in ("failed", "brake", "lock", "active", "weights"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(mode, name), err_msg=name)
+    bad = mode.to_array()
+    bad[1] = 99.0
+    with pytest.raises(ValueError):
+        SupervisorOutput.from_array(bad, n)
+    with pytest.raises(ValueError, match="supervisor/mode"):
+        SupervisorOutput.from_array(bad[:-1], n)
+    data = rng.normal(size=desired_layout(n).size)
+    data[0], data[1 + 3 * n:1 + 4 * n] = 17, [1, 0, 1, 0]
+    desired = DesiredState.from_array(data, n)
+    np.testing.assert_array_equal(desired.to_array(), data)
+    data[:] = 0.0  # the record owns a copy
+    assert desired.step == 17 and desired.position[0] != 0.0
 
 
 def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_every_steps: int) -> None:

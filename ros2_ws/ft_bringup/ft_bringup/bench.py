@@ -2,7 +2,8 @@
 
 Measures (wall clock, on this machine):
 1. ``serial_paper_gain1`` through the graph at its 1 kHz step with recording, ``--processes separate``;
-2. the same, ``--processes composed``;
+2. the same, ``--processes composed`` (the nodes' topics in-process, ``ft_msgs_py.local_bus``), and
+   composed with every message over DDS (``--no-intra-process``), for comparison;
 3. the same number of bare round trips between two processes: a ``ping`` process publishes a
    sensor_msgs/JointState and waits for the ``pong`` process's std_msgs/Float64MultiArray answer,
    one at a time, on the same executor the nodes use (EventsExecutor; the pong spun in slices as the
@@ -130,7 +131,8 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--domain-id", type=int, default=None, help="DDS domain (default: a free one)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="scenario override, repeatable")
-    parser.add_argument("--skip", action="append", default=[], choices=["separate", "composed", "bare", "direct"],
+    parser.add_argument("--skip", action="append", default=[],
+                        choices=["separate", "composed", "composed-dds", "bare", "direct"],
                         help="leave one measurement out (repeatable)")
     parser.add_argument("--out", default=None, help="keep the runs' outputs here (default: a temp dir)")
 
@@ -151,12 +153,14 @@ def _children_cpu_s() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _graph_run(scenario: dict, out_dir: Path, domain_id: int | None, processes: str) -> tuple[int, Measurement]:
+def _graph_run(scenario: dict, out_dir: Path, domain_id: int | None, processes: str,
+               intra_process: bool = True) -> tuple[int, Measurement]:
     """(exit code, measurement) of one graph run with recording."""
     from ft_bringup.graph_runner import run_graph
 
     cpu0, t0 = _children_cpu_s(), time.perf_counter()
-    code = run_graph(scenario, out_dir, domain_id=domain_id, processes=processes, write_outputs=False)
+    code = run_graph(scenario, out_dir, domain_id=domain_id, processes=processes, write_outputs=False,
+                     intra_process=intra_process)
     total, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
     timing_path = out_dir / "graph" / "timing.json"
     timing = json.loads(timing_path.read_text()) if timing_path.exists() else {}
@@ -181,17 +185,18 @@ def run_bench(args: argparse.Namespace) -> int:
     code = 0
     with tempfile.TemporaryDirectory(prefix="ft_bench_") as tmp:
         root = Path(args.out) if args.out else Path(tmp)
-        for mode in ("separate", "composed"):
+        for mode in ("separate", "composed", "composed-dds"):
             if mode in args.skip:
                 continue
             with graph_domain(args.domain_id) as dom:
-                rc, m = _graph_run(scenario, root / mode, dom, mode)
+                rc, m = _graph_run(scenario, root / mode, dom, mode.removesuffix("-dds"),
+                                   intra_process=not mode.endswith("-dds"))
             if rc != 0:
                 print(f"  graph {mode}: FAILED (exit {rc})", flush=True)
                 code = 1
                 continue
             results[mode] = m.wall_s
-            print(f"  graph {mode:9s}: {m.wall_s:7.3f} s for {m.steps} steps ({m.steps / m.wall_s:6.0f} steps/s, "
+            print(f"  graph {mode:12s}: {m.wall_s:7.3f} s for {m.steps} steps ({m.steps / m.wall_s:6.0f} steps/s, "
                   f"{m.wall_s / m.steps * 1e3:.3f} ms/step); with start-up {m.total_s:.1f} s, "
                   f"CPU of all processes {m.cpu_s:.1f} s", flush=True)
         if "bare" not in args.skip:
@@ -222,6 +227,8 @@ def _print_verdicts(results: dict[str, float]) -> None:
         print(f"  composed: {comp:.3f} s (target < 1.5 s: {'met' if comp < 1.5 else 'NOT met'})")
     if comp is not None and bare:
         print(f"  composed / bare = {comp / bare:.2f}")
+    if comp is not None and results.get("composed-dds"):
+        print(f"  composed over DDS / composed in-process = {results['composed-dds'] / comp:.2f}")
     direct = results.get("direct")
     if direct and sep is not None and comp is not None:
         print(f"  separate / direct = {sep / direct:.2f}, composed / direct = {comp / direct:.2f}")

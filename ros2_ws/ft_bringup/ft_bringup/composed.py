@@ -1,10 +1,15 @@
 """The one-process layout: the same nodes in one process on one executor, as a ROS 2 component
-container holds components. They still talk over real DDS topics, so outside nodes can join.
+container holds components, with intra-process communication as rclcpp offers it there.
 
 ``python -m ft_bringup.composed --ros-args --params-file FILE`` (FILE holds one section per node, as
-``graph_runner`` writes it). The nodes share one ``/clock`` subscription (``share_clock``). The process
-ends when the simulator finishes (its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before
-the file is closed.
+``graph_runner`` writes it). The contract topics published and subscribed in the process go through
+one ``ft_msgs_py.local_bus.LocalBus``: the same serialized bytes reach the same callbacks without
+crossing DDS, and DDS gets a copy whenever an outside node subscribes, so outside nodes still see
+every topic. ``/clock`` on the bus drives the nodes' clocks. With ``--no-intra-process`` (before
+``--ros-args``) every message goes over DDS instead, the nodes sharing one ``/clock`` subscription
+(``share_clock``). The process ends when the
+simulator finishes (its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before the file is
+closed.
 """
 
 from __future__ import annotations
@@ -14,13 +19,19 @@ from collections.abc import Sequence
 
 from rclpy.context import Context
 
-from ft_msgs_py import node_common
+from ft_msgs_py import local_bus, node_common
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import check_graph_nodes
+from ft_msgs_py.local_bus import LocalBus
+from ft_msgs_py.lockstep import GRAPH_NODES, check_graph_nodes, publishers_of
+
+#: Command-line flag of the composed process: every message over DDS (no ``LocalBus``).
+NO_INTRA_PROCESS_FLAG = "--no-intra-process"
 
 
-def build_nodes(context: Context, graph_nodes: Sequence[str]) -> list[node_common.GraphNode]:
-    """The nodes of ``graph_nodes`` in one context (the simulator last, so the rest are up first)."""
+def build_nodes(context: Context, graph_nodes: Sequence[str], intra_process: bool = True
+                ) -> list[node_common.GraphNode]:
+    """The nodes of ``graph_nodes`` in one context (the simulator last, so the rest are up first);
+    ``intra_process``: their contract topics on one ``LocalBus`` (else over DDS only)."""
     from ft_bringup.recorder_node import RecorderNode
     from ft_controller.controller_node import ControllerNode
     from ft_sim.simulator_node import SimulatorNode
@@ -35,6 +46,7 @@ def build_nodes(context: Context, graph_nodes: Sequence[str]) -> list[node_commo
         T.SIMULATOR_NODE: SimulatorNode,
     }
     nodes: list[node_common.GraphNode] = []
+    bus = local_bus.attach(context, LocalBus(bus_topics(graph_nodes))) if intra_process else None
     try:
         for name in makers:
             if name in graph_nodes:
@@ -44,8 +56,31 @@ def build_nodes(context: Context, graph_nodes: Sequence[str]) -> list[node_commo
             node.close()
             node.destroy_node()
         raise
-    share_clock(nodes)
+    if bus is not None:
+        drive_clocks(bus, nodes)
+    else:
+        share_clock(nodes)
     return nodes
+
+
+def bus_topics(graph_nodes: Sequence[str]) -> list[str]:
+    """The contract topics whose every publisher of the graph is one of ``graph_nodes`` (all of them
+    when the process holds the whole graph)."""
+    return [t.name for t in T.TOPICS if publishers_of(t.name, graph_nodes) > 0
+            and publishers_of(t.name, graph_nodes) == publishers_of(t.name, GRAPH_NODES)]
+
+
+def drive_clocks(bus: LocalBus, nodes: Sequence[node_common.GraphNode]) -> int:
+    """The ``use_sim_time`` nodes' clocks follow ``/clock`` on the bus; their TimeSources' DDS
+    subscriptions are removed. Returns how many clocks the bus drives."""
+    sim_time = [n for n in nodes if n.get_clock().ros_time_is_active]
+    if not bus.carries(T.CLOCK):
+        share_clock(nodes)
+        return 0
+    for node in sim_time:
+        node._time_source.detach_node()  # noqa: SLF001 -- destroys that node's /clock subscription
+    bus.drive_clocks(n.get_clock() for n in sim_time)
+    return len(sim_time)
 
 
 def share_clock(nodes: Sequence[node_common.GraphNode]) -> int:
@@ -71,10 +106,13 @@ def main(argv: list[str] | None = None) -> int:
     """Entry of the composed process; the node set is the ``graph_nodes`` parameter of the simulator's
     section (default: all five)."""
     argv = list(sys.argv if argv is None else argv)
+    ros_at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    intra_process = NO_INTRA_PROCESS_FLAG not in argv[:ros_at]
+    argv = [a for i, a in enumerate(argv) if not (i < ros_at and a == NO_INTRA_PROCESS_FLAG)]
 
     def build(context: Context) -> list[node_common.GraphNode]:
         names = _graph_nodes_from_args(argv)
-        return build_nodes(context, check_graph_nodes(names))
+        return build_nodes(context, check_graph_nodes(names), intra_process=intra_process)
 
     return node_common.run_nodes(build, argv)
 

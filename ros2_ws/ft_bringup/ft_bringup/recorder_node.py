@@ -101,8 +101,11 @@ class RecorderNode(node_common.GraphNode):
         for t in topics:
             qos = copy.copy(t.qos)
             qos.history = HistoryPolicy.KEEP_ALL  # a recorder behind the lockstep queues, never drops
-            sub = self.create_subscription(message_class(t.type_name), t.topic, self._callback(t.topic), qos,
-                                           raw=True)
+            if self.bus is not None and self.bus.carries(t.topic):  # composed: the nodes' bytes in-process
+                sub = self.bus.subscribe(t.topic, self._callback(t.topic))
+            else:
+                sub = self.create_subscription(message_class(t.type_name), t.topic, self._callback(t.topic), qos,
+                                               raw=True)
             self._subs.append(sub)
             self.readiness.expect_subscription(sub, t.publishers)
 
