@@ -106,6 +106,17 @@ class FixedShapeSerializer:
         self._msg_type = type(template)
         self._plan = tuple((s.offset, s.kind == "float64[]", _FORMATS.get(s.kind, ""), s.count, s.path)
                            for s in self.slots)
+        # serialize joins the template's constant pieces with the slots' bytes, in byte order
+        self._order = tuple(sorted(range(len(self.slots)), key=lambda i: self.slots[i].offset))
+        pieces, pos = [], 0
+        for i in self._order:
+            slot = self.slots[i]
+            pieces.append(self.template[pos:slot.offset])
+            pos = slot.offset + (8 * slot.count if slot.kind == "float64[]" else struct.calcsize(_FORMATS[slot.kind]))
+        self._pieces = tuple(pieces)
+        self._tail = self.template[pos:]
+        self._packers = tuple(None if s.kind == "float64[]" else struct.Struct(_FORMATS[s.kind]).pack
+                              for s in self.slots)
 
     def serialize(self, *values: Any) -> bytes:
         """The CDR bytes with ``values`` (one per slot, in order) in their slots.
@@ -114,16 +125,20 @@ class FixedShapeSerializer:
         """
         if len(values) != len(self._plan):
             raise ValueError(f"serialize: expected {len(self._plan)} values, got {len(values)}")
-        buf = bytearray(self.template)
-        for (offset, is_array, fmt, count, path), value in zip(self._plan, values, strict=True):
-            if is_array:
-                arr = np.asarray(value, dtype="<f8")
-                if arr.shape != (count,):
-                    raise ValueError(f"serialize {path}: expected {count} values, got shape {arr.shape}")
-                buf[offset:offset + 8 * count] = arr.tobytes()
+        parts = []
+        plan, packers = self._plan, self._packers
+        for i, piece in zip(self._order, self._pieces, strict=True):
+            parts.append(piece)
+            pack = packers[i]
+            if pack is None:
+                arr = np.asarray(values[i], dtype="<f8")
+                if arr.shape != (plan[i][3],):
+                    raise ValueError(f"serialize {plan[i][4]}: expected {plan[i][3]} values, got shape {arr.shape}")
+                parts.append(arr.tobytes())
             else:
-                struct.pack_into(fmt, buf, offset, value)
-        return bytes(buf)
+                parts.append(pack(values[i]))
+        parts.append(self._tail)
+        return b"".join(parts)
 
     def check(self, msg: Any, data: bytes) -> None:
         """Raise RuntimeError unless ``data`` equals rclpy's serialization of ``msg`` (a filled message)."""
