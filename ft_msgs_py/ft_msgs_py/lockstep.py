@@ -222,6 +222,24 @@ class StepTiming:
         return max(0.0, self.end_wall - self.start_wall)
 
 
+#: The record last decoded from a message, per (topic, decoder): the in-process bus hands one bytes
+#: object to every subscriber in the process, which then share one decoded record, as the direct
+#: runner's cores share theirs (the cores read their inputs and never change them). Over DDS every
+#: subscription takes its own bytes, so nothing is shared.
+_LAST_DECODED: dict[tuple[Any, ...], tuple[bytes, Any]] = {}
+
+
+def _shared(key: tuple[Any, ...], cdr: bytes) -> Any:
+    """The record decoded from this very bytes object, or None."""
+    hit = _LAST_DECODED.get(key)
+    return hit[1] if hit is not None and hit[0] is cdr else None
+
+
+def _share(key: tuple[Any, ...], cdr: bytes, item: V) -> V:
+    _LAST_DECODED[key] = (cdr, item)
+    return item
+
+
 class LockstepNode(node_common.GraphNode):
     """Base of the four lockstep nodes: parameters, the scenario, contract endpoints with readiness.
 
@@ -291,12 +309,17 @@ class LockstepNode(node_common.GraphNode):
 
     def subscribe_samples(self, buffer: StepBuffer) -> None:
         """``/joint_states`` (raw CDR, ``wire.decode_joint_state``) into ``buffer`` by step, then ``advance()``."""
+        key = (T.JOINT_STATES, self.dt_s)
+
         def on_cdr(cdr: bytes) -> None:
-            try:
-                sample = decode_joint_state(cdr, self.dt_s)
-            except ValueError as exc:
-                self.get_logger().error(f"{T.JOINT_STATES}: dropped a message: {exc}", throttle_duration_sec=1.0)
-                return
+            sample = _shared(key, cdr)
+            if sample is None:
+                try:
+                    sample = _share(key, cdr, decode_joint_state(cdr, self.dt_s))
+                except ValueError as exc:
+                    self.get_logger().error(f"{T.JOINT_STATES}: dropped a message: {exc}",
+                                            throttle_duration_sec=1.0)
+                    return
             self._keep(buffer, T.JOINT_STATES, sample.step, sample)
 
         self.contract_subscription(T.JOINT_STATES, on_cdr, raw=True)
@@ -304,11 +327,15 @@ class LockstepNode(node_common.GraphNode):
     def subscribe_stepped(self, topic: str, buffer: StepBuffer, decode: Any, min_step: int = -1) -> None:
         """A labelled Float64MultiArray topic (mode, desired state, fault truth; raw CDR) into ``buffer``
         by the step it carries, decoded by ``decode(msg, n)``; steps below ``min_step`` are not kept."""
+        key = (topic, decode, self.n)
+
         def on_cdr(cdr: bytes) -> None:
-            msg = self.array_message(cdr, topic)
-            if msg is None:
-                return
-            item = decode(msg, self.n)
+            item = _shared(key, cdr)
+            if item is None:
+                msg = self.array_message(cdr, topic)
+                if msg is None:
+                    return
+                item = _share(key, cdr, decode(msg, self.n))
             if item.step >= min_step:
                 self._keep(buffer, topic, item.step, item)
             else:
@@ -319,11 +346,17 @@ class LockstepNode(node_common.GraphNode):
     def subscribe_commands(self, buffer: CountedBuffer) -> None:
         """``/effort_controller/commands`` in arrival order (they carry no step: the i-th is step i). A
         malformed command still counts, as NaNs, which the simulator core's guard turns into a safe stop."""
-        def on_cdr(cdr: bytes) -> None:
-            from ft_msgs_py import convert
+        from ft_msgs_py import convert
 
-            msg = self.array_message(cdr, T.COMMANDS)
-            buffer.put(np.full(self.n, np.nan) if msg is None else convert.msg_to_command(msg, self.n))
+        key = (T.COMMANDS, self.n)
+
+        def on_cdr(cdr: bytes) -> None:
+            command = _shared(key, cdr)
+            if command is None:
+                msg = self.array_message(cdr, T.COMMANDS)
+                command = np.full(self.n, np.nan) if msg is None else _share(
+                    key, cdr, convert.msg_to_command(msg, self.n))
+            buffer.put(command)
             self.advance()
 
         self.contract_subscription(T.COMMANDS, on_cdr, raw=True)

@@ -430,3 +430,16 @@ def test_bare_round_trips_run(domain_id: int) -> None:
 
     wall = bare_round_trips(200, domain_id=domain_id)
     assert 0.0 < wall < 60.0
+
+
+def test_decoded_records_are_shared_only_for_the_same_bytes_object() -> None:
+    """The bus's subscribers of one message share its decoded record; bytes taken from DDS (a new
+    object per subscription, even with equal content) are decoded again."""
+    key = ("/test/topic", 4)
+    cdr = bytes(range(16))
+    record = object()
+    assert lockstep._shared(key, cdr) is None
+    assert lockstep._share(key, cdr, record) is record
+    assert lockstep._shared(key, cdr) is record
+    assert lockstep._shared(key, bytes(bytearray(cdr))) is None  # equal bytes, another message
+    assert lockstep._shared(("/test/other", 4), cdr) is None
