@@ -317,3 +317,34 @@ def test_serialized_metadata_is_a_valid_rosbag2_metadata_yaml(bag: Path, tmp_pat
         clock = next(c for c in reader.connections if c.topic == '/clock')
         assert clock.ext.offered_qos_profiles[0].reliability.name == 'BEST_EFFORT'
         assert clock.digest == msgdefs.type_hash('rosgraph_msgs/msg/Clock')
+
+
+def test_write_many_writes_the_records_of_write(tmp_path: Path) -> None:
+    """The recorder's batches: ``write_many`` of a step's messages stores the records ``write`` stores
+    of each (channel, times, sequence, bytes, statistics); only chunk boundaries may differ."""
+    specs = [TopicSpec(t, ty) for t, ty in TOPICS.items()]
+    files = {'one_by_one': tmp_path / 'a.mcap', 'batched': tmp_path / 'b.mcap'}
+    # serialized once: rclpy leaves padding uninitialized, so each serialization may differ there
+    steps = [[(topic, serialize(msg)) for topic, msg in _messages(k).items()] for k in range(N_STEPS)]
+    for how, path in files.items():
+        with BagWriter(path, specs, chunk_size=4096) as w:
+            for k, items in enumerate(steps):
+                t_ns = 1_000_000_000 + k * 1_000_000
+                if how == 'batched':
+                    w.write_many([(w.channel_id(topic), data) for topic, data in items], t_ns)
+                else:
+                    for topic, data in items:
+                        w.write(topic, data, t_ns, t_ns)
+
+    def records(path: Path) -> tuple[list[tuple], object]:
+        with open(path, 'rb') as f:
+            reader = mcap.reader.make_reader(f)
+            out = [(c.topic, m.log_time, m.publish_time, m.sequence, m.data)
+                   for _, c, m in reader.iter_messages(log_time_order=False)]
+            st = reader.get_summary().statistics
+            return out, (st.message_count, dict(st.channel_message_counts), st.message_start_time,
+                         st.message_end_time)
+
+    one, batched = records(files['one_by_one']), records(files['batched'])
+    assert len(one[0]) == N_STEPS * len(TOPICS)
+    assert batched == one

@@ -11,6 +11,7 @@ EventsExecutor cannot hand out message info (source timestamps), so the publish 
 Subscriptions keep all history (KEEP_ALL, same reliability and durability as the publishers) so that a
 recorder behind the lockstep loses nothing; the offered QoS written into the channel metadata is the
 publisher's contract profile.
+Messages of one log time are appended together (``BATCH_MAX``, at the latest every tick of 10 ms).
 On SIGINT/SIGTERM the node keeps draining until no message arrived for ``drain_idle_s`` (at most
 ``drain_max_s``), then closes the file (summary, footer, rosbag2 metadata).
 
@@ -42,6 +43,9 @@ from ft_msgs_py import topics as T
 from ft_msgs_py.message_types import message_class
 
 NODE_NAME = "ft_recorder"
+#: The recorder appends the messages of one log time together (one block of MCAP records: the same
+#: records, a third of the cost); at most this many, and at the latest at the next tick (10 ms wall).
+BATCH_MAX = 64
 #: Topics whose CDR starts with a builtin_interfaces/Time (Clock, or a std_msgs/Header first).
 STAMPED_TOPICS = frozenset({T.CLOCK, T.JOINT_STATES, T.EE_POSE, T.DIAGNOSTICS})
 _TIME = struct.Struct("<iI")
@@ -94,6 +98,8 @@ class RecorderNode(node_common.GraphNode):
         specs = [TopicSpec(t.topic, t.type_name, qos_from_rclpy(t.qos)) for t in topics]
         self.writer = BagWriter(path, specs, metadata_extra=extra)
         self.counts: dict[str, int] = {t.topic: 0 for t in topics}
+        self._pending: list[tuple[int, bytes]] = []  # (channel, bytes) of one log time, not yet written
+        self._pending_t = 0
         self.sim_time_ns = 0
         self.last_message_wall = time.monotonic()
         self.readiness = node_common.Readiness(self)
@@ -110,30 +116,43 @@ class RecorderNode(node_common.GraphNode):
             self.readiness.expect_subscription(sub, t.publishers)
 
     def _callback(self, topic: str):  # noqa: ANN202
-        write = self.writer.write
+        channel = self.writer.channel_id(topic)
         counts = self.counts
+        pending = self._pending
         stamped = topic in STAMPED_TOPICS
 
         def on_message(data: bytes) -> None:
             if stamped:
                 self.sim_time_ns = max(self.sim_time_ns, header_stamp_ns(data))
             t = self.sim_time_ns
-            write(topic, data, t, t)
+            if pending and (t != self._pending_t or len(pending) >= BATCH_MAX):
+                self.flush()
+            self._pending_t = t
+            pending.append((channel, data))
             counts[topic] += 1
             self.last_message_wall = time.monotonic()
 
         return on_message
 
+    def flush(self) -> None:
+        """Append the messages held back (those of the latest log time) to the file."""
+        if self._pending and not self.writer.closed:
+            self.writer.write_many(self._pending, self._pending_t)
+        self._pending.clear()
+
     def tick(self) -> None:
+        self.flush()
         self.readiness.poll()
 
     def draining(self, since_stop_s: float) -> bool:
         """Keep spinning after a stop request while messages still arrive."""
+        self.flush()
         if self.writer.closed or since_stop_s >= self.drain_max_s:
             return False
         return time.monotonic() - self.last_message_wall < self.drain_idle_s
 
     def close(self) -> None:
+        self.flush()
         self.writer.close()
 
 

@@ -35,6 +35,7 @@ from rosidl_parser import definition as rosidl_def
 from ft_msgs_py.cdr_size import exact_length
 
 from . import msgdefs, qos_yaml
+from .fast_mcap import _MESSAGE_FIXED_LEN, MESSAGE_HEAD, MESSAGE_OPCODE
 from .fast_mcap import FastMessageWriter as McapWriter
 
 SYNC_CHECK_EVERY = 32
@@ -307,6 +308,20 @@ class BagWriter:
         finally:
             self._busy = False
         self._after_write(len(records))
+
+    def write_many(self, messages: list[tuple[int, bytes]], log_time_ns: int) -> None:
+        """Append serialized messages, (channel id, CDR bytes) each, all at ``log_time_ns`` (= publish
+        time): the records ``write`` makes of each, written as one block (``write_records``)."""
+        parts: list[bytes] = []
+        records: list[tuple[int, int]] = []
+        pos = 0
+        for channel_id, data in messages:
+            head = MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, 0, log_time_ns,
+                                     log_time_ns)
+            records.append((channel_id, pos))
+            parts += (head, data)
+            pos += len(head) + len(data)
+        self.write_records(b"".join(parts), log_time_ns, records)
 
     def write_msg(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Serialize an rclpy message and ``write`` it (see ``serialize``)."""
