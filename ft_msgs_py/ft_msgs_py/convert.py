@@ -13,6 +13,7 @@ do not keep or mutate it. ``time_msg``, ``event_msg`` and ``diagnostics_msg`` re
 from __future__ import annotations
 
 import json
+import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from functools import cache
@@ -121,7 +122,10 @@ def truth_layout(n: int) -> Layout:
 
 def truth_data(truth: FaultTruth) -> np.ndarray:
     """The data of /ft/fault_truth: [step, health...] as floats (``truth_layout``)."""
-    return np.concatenate([[truth.step], truth.health.astype(float)])
+    out = np.empty(truth.health.shape[0] + 1)
+    out[0] = truth.step
+    out[1:] = truth.health
+    return out
 
 
 def truth_to_msg(truth: FaultTruth) -> Float64MultiArray:
@@ -171,7 +175,8 @@ def ee_pose_msg(pose: np.ndarray, time_ns: int) -> PoseStamped:
 
 def ee_pose_values(pose: np.ndarray) -> tuple[float, float, float, float]:
     """(position.x, position.y, orientation.z, orientation.w) of the PoseStamped of (x, y, phi)."""
-    return float(pose[0]), float(pose[1]), float(np.sin(pose[2] / 2.0)), float(np.cos(pose[2] / 2.0))
+    x, y, phi = pose.tolist() if isinstance(pose, np.ndarray) else map(float, pose)
+    return x, y, math.sin(phi / 2.0), math.cos(phi / 2.0)
 
 
 def ee_pose_from_msg(msg: PoseStamped) -> np.ndarray:

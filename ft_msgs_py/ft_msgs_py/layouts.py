@@ -186,19 +186,19 @@ class DesiredState:
     ee_acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def to_array(self) -> np.ndarray:
-        return np.concatenate(
-            [
-                [self.step],
-                self.position,
-                self.velocity,
-                self.acceleration,
-                self.controlled.astype(float),
-                [self.path_time_s],
-                self.ee_pose,
-                self.ee_velocity,
-                self.ee_acceleration,
-            ]
-        )
+        """The flat array of ``desired_layout(n)``, filled field by field (no concatenation)."""
+        n = self.position.shape[0]
+        out = np.empty(desired_layout(n).size)
+        out[0] = self.step
+        i = 1
+        for part in (self.position, self.velocity, self.acceleration, self.controlled):
+            out[i:i + n] = part
+            i += n
+        out[i] = self.path_time_s
+        out[i + 1:i + 4] = self.ee_pose
+        out[i + 4:i + 7] = self.ee_velocity
+        out[i + 7:i + 10] = self.ee_acceleration
+        return out
 
     @classmethod
     def from_array(cls, data: np.ndarray, n: int) -> DesiredState:

@@ -173,9 +173,11 @@ class StepBuffer(Generic[V]):
 
     def pop(self, step: int) -> V:
         value = self._values.pop(step)
-        self.consumed_below = max(self.consumed_below, step + 1)
-        for s in [s for s in self._values if s < self.consumed_below]:
-            del self._values[s]
+        if step >= self.consumed_below:
+            self.consumed_below = step + 1
+        if self._values:  # usually empty: the next step's value has not come yet
+            for s in [s for s in self._values if s < self.consumed_below]:
+                del self._values[s]
         return value
 
     def steps(self) -> list[int]:
@@ -204,8 +206,9 @@ class CountedBuffer(Generic[V]):
 
     def pop(self, index: int) -> V:
         value = self._values.pop(index)
-        for i in [i for i in self._values if i < index]:
-            del self._values[i]
+        if self._values:
+            for i in [i for i in self._values if i < index]:
+                del self._values[i]
         return value
 
 

@@ -89,7 +89,8 @@ class SupervisorCore:
     def diagnostics_due(self, mode: SupervisorOutput, period_steps: int) -> bool:
         """Whether /diagnostics goes out at this mode's step: every ``period_steps`` and whenever the
         stage or an actuator's health changes."""
-        key = (int(mode.stage), health_from_mode(mode).tobytes())
+        # health_from_mode is a function of these three masks: compare them, not the health vector
+        key = (int(mode.stage), mode.failed.tobytes(), mode.lock.tobytes(), (mode.weights < 1.0).tobytes())
         due = key != self._diag_key or mode.step % period_steps == 0
         self._diag_key = key
         return due
