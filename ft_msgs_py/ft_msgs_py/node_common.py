@@ -277,6 +277,9 @@ class GraphNode(Node):
         super().__init__(name, context=context, **kwargs)  # type: ignore[arg-type]
         self.finished = False
         self.exit_code = EXIT_OK
+        #: Set by the loop when it ends (a signal, or a node finished): from then on a node only drains
+        #: what is in flight and starts no new work (the simulator publishes no further step).
+        self.stopping = False
         #: In-process delivery of the contract topics (the composed layout), or None (DDS only).
         self.bus = bus_of(context)
 
@@ -326,6 +329,31 @@ class GraphNode(Node):
         return value
 
 
+class SliceTimer:
+    """Ends each executor slice within ``period_s`` wall, even while events keep coming.
+
+    rclpy's EventsExecutor checks the timeout of ``spin_until_future_complete`` only when it runs out
+    of events: in a process whose nodes keep each other busy (the composed layout over DDS) one call
+    lasted the whole run, so no signal, tick or peer timeout was seen until it ended. A steady-clock
+    timer of the process completes the slice's future instead.
+    """
+
+    def __init__(self, node: Node, period_s: float) -> None:
+        from rclpy.clock import Clock, ClockType
+
+        self.future = Future()
+        self.timer = node.create_timer(period_s, self._fire, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _fire(self) -> None:
+        if not self.future.done():
+            self.future.set_result(None)
+
+    def next(self, future: Future | None = None) -> Future:
+        """The future of the next slice (``future``, e.g. the bus's wake-up, or a new one)."""
+        self.future = Future() if future is None else future
+        return self.future
+
+
 def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] | None = None, *,
               executor_kind: str = "events", finish_when: str = "any") -> int:
     """The main loop of a node process: returns the exit code (0 on SIGINT/SIGTERM).
@@ -348,12 +376,14 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
         for node in nodes:
             executor.add_node(node)
         next_tick = 0.0
-        never = Future()  # spin for TICK_PERIOD_S at a time: the events between stay in the executor
+        # spin for at most TICK_PERIOD_S at a time: the events between stay in the executor
+        slices = SliceTimer(nodes[0], TICK_PERIOD_S) if nodes else None
         bus = bus_of(context)
         next_dds = 0.0
         while not stop.requested:
             if bus is None:
-                executor.spin_until_future_complete(never, timeout_sec=TICK_PERIOD_S)
+                executor.spin_until_future_complete(slices.next() if slices else Future(),
+                                                    timeout_sec=TICK_PERIOD_S)
             elif bus.pending():  # in-process messages for a slice; what came over DDS now and then
                 bus.refresh_outside()
                 bus.drain(time.monotonic() + TICK_PERIOD_S)
@@ -361,7 +391,9 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
                     next_dds = time.monotonic() + BUS_DDS_PERIOD_S
                     executor.spin_once(timeout_sec=0)
             else:  # idle: DDS events until a callback queues an in-process message
-                executor.spin_until_future_complete(bus.wake_future(), timeout_sec=TICK_PERIOD_S)
+                wake = bus.wake_future()
+                executor.spin_until_future_complete(slices.next(wake) if slices else wake,
+                                                    timeout_sec=TICK_PERIOD_S)
             now = time.monotonic()
             if now >= next_tick:  # timeouts and readiness need no finer grain than TICK_PERIOD_S
                 next_tick = now + TICK_PERIOD_S
@@ -370,6 +402,8 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
             if finish_when == "any" and any(n.finished for n in nodes):
                 code = max(n.exit_code for n in nodes if n.finished)
                 break
+        for node in nodes:
+            node.stopping = True
         watchdog.code = code
         watchdog.phase = "drain"
         watchdog.arm(TEARDOWN_WATCHDOG_S + drain_s)

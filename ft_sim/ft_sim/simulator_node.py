@@ -84,7 +84,8 @@ class SimulatorNode(LockstepNode):
         return self.commands.has(k) and self.modes.has(k) and self.desired.has(k + 1)
 
     def advance(self) -> None:
-        while self.step_k >= 0 and not self.complete and not self.finished and self._answered(self.step_k):
+        while (self.step_k >= 0 and not self.complete and not self.finished and not self.stopping
+               and self._answered(self.step_k)):
             k = self.step_k
             cmd = self.commands.pop(k)
             mode = self.modes.pop(k)

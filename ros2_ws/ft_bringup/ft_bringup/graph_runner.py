@@ -343,8 +343,10 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     finally:
         if monitor is not None:
             monitor.close()
-        if T.RECORDER_NODE in group.procs:
-            group.stop(T.RECORDER_NODE, timeout_s=40.0)  # it drains first (drain_max_s 30 s)
+        if main_name in group.procs and group.procs[main_name].running():  # interrupted: no new steps
+            group.stop(main_name)
+        if T.RECORDER_NODE in group.procs:  # then the recorder drains what is in flight, peers alive
+            group.stop(T.RECORDER_NODE, timeout_s=40.0)  # (drain_max_s 30 s)
         codes = group.stop_all()
         if own_stop:
             stop.restore()
