@@ -7,9 +7,8 @@ one ``ft_msgs_py.local_bus.LocalBus``: the same serialized bytes reach the same 
 crossing DDS, and DDS gets a copy whenever an outside node subscribes, so outside nodes still see
 every topic. ``/clock`` on the bus drives the nodes' clocks. With ``--no-intra-process`` (before
 ``--ros-args``) every message goes over DDS instead, the nodes sharing one ``/clock`` subscription
-(``share_clock``). The process ends when the
-simulator finishes (its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before the file is
-closed.
+(``share_clock``). The process ends when the simulator finishes (its exit code), or with 0 on
+SIGINT/SIGTERM; the recorder drains before the file is closed.
 """
 
 from __future__ import annotations
