@@ -58,6 +58,10 @@ TICK_PERIOD_S = 0.01
 #: While in-process messages keep the loop busy (``LocalBus``), how often [s wall] it still lets DDS
 #: events in (outside nodes, services): one ``spin_once`` per period.
 BUS_DDS_PERIOD_S = 0.1
+#: Longest wait [s wall] at the end for the reliable subscribers (the recorder) to acknowledge what a
+#: node published: a sample not yet acknowledged is lost with its writer. A recorder behind a loaded
+#: machine can be a second or more behind; below the teardown watchdog's budget.
+FLUSH_TIMEOUT_S = 4.0
 #: Longest teardown [s wall] once the loop (and a recorder's drain) ended: publishers flushed, files
 #: closed, executor and nodes destroyed, context shut down. DDS teardown can block in C, where no
 #: signal reaches Python; past this the watchdog prints where it hung and ends the process with the
@@ -417,7 +421,7 @@ def run_nodes(build: Callable[[Context], list[GraphNode]], argv: Sequence[str] |
         watchdog.phase = "flush_publishers"
         watchdog.arm(TEARDOWN_WATCHDOG_S)
         for node in nodes:
-            node.flush_publishers()
+            node.flush_publishers(FLUSH_TIMEOUT_S)
     except Exception as exc:  # noqa: BLE001 -- report, then exit non-zero
         import traceback
 

@@ -343,9 +343,13 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     finally:
         if monitor is not None:
             monitor.close()
-        if main_name in group.procs and group.procs[main_name].running():  # interrupted: no new steps
+        # The simulator first (interrupted: no new step), then the other lockstep nodes; each waits,
+        # bounded, until the recorder acknowledged what it published (a reliable resend dies with its
+        # writer). Then the recorder drains what it holds and finalizes the file.
+        if main_name in group.procs and group.procs[main_name].running():
             group.stop(main_name)
-        if T.RECORDER_NODE in group.procs:  # then the recorder drains what is in flight, peers alive
+        group.stop_all(except_names=[T.RECORDER_NODE])
+        if T.RECORDER_NODE in group.procs:
             group.stop(T.RECORDER_NODE, timeout_s=40.0)  # (drain_max_s 30 s)
         codes = group.stop_all()
         if own_stop:

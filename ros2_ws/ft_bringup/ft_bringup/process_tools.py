@@ -216,8 +216,11 @@ class ProcessGroup:
         self.exit_codes[name] = rc
         return rc
 
-    def stop_all(self, *, timeout_s: float = 10.0) -> dict[str, int]:
-        todo = [p for n, p in self.procs.items() if n not in self.exit_codes]
+    def stop_all(self, *, timeout_s: float = 10.0, except_names: Iterable[str] = ()) -> dict[str, int]:
+        """Stop every child still running but ``except_names`` (all signalled at once); returns the
+        exit codes of every child stopped so far."""
+        skip = set(except_names)
+        todo = [p for n, p in self.procs.items() if n not in self.exit_codes and n not in skip]
         self.exit_codes.update(stop_all(todo, timeout_s=timeout_s))
         return dict(self.exit_codes)
 
