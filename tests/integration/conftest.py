@@ -176,10 +176,9 @@ class LaunchedGraph:
         os.killpg(self.proc(name).pid, sig)
 
     def shutdown(self) -> dict[str, int]:
-        """Post-shutdown: SIGINT (recorder first, it drains), escalate; returns every exit code."""
-        if T.RECORDER_NODE in self.group.procs and T.RECORDER_NODE not in self.group.exit_codes:
-            self.group.stop(T.RECORDER_NODE, timeout_s=40.0)
-        self.codes = self.group.stop_all()
+        """Post-shutdown: SIGINT in the runner's order (``graph_runner.stop_graph``: the simulator, the
+        other lockstep nodes, the recorder last), escalate; returns every exit code."""
+        self.codes = graph_runner.stop_graph(self.group)
         if self.observer is not None:
             self.observer.close()
             self.observer = None

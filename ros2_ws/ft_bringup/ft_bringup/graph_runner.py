@@ -343,15 +343,7 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     finally:
         if monitor is not None:
             monitor.close()
-        # The simulator first (interrupted: no new step), then the other lockstep nodes; each waits,
-        # bounded, until the recorder acknowledged what it published (a reliable resend dies with its
-        # writer). Then the recorder drains what it holds and finalizes the file.
-        if main_name in group.procs and group.procs[main_name].running():
-            group.stop(main_name)
-        group.stop_all(except_names=[T.RECORDER_NODE])
-        if T.RECORDER_NODE in group.procs:
-            group.stop(T.RECORDER_NODE, timeout_s=40.0)  # (drain_max_s 30 s)
-        codes = group.stop_all()
+        codes = stop_graph(group, main_name)
         if own_stop:
             stop.restore()
     interrupted = stop.requested
@@ -363,6 +355,21 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     if interrupted and code == 0 and sim_rc is None:
         code = 130
     return code, sim_rc, time.monotonic() - t0
+
+
+def stop_graph(group: process_tools.ProcessGroup, first: str = T.SIMULATOR_NODE) -> dict[str, int]:
+    """Stop a graph's processes in order; returns every exit code.
+
+    ``first`` (the simulator, or the composed process) so that no new step starts, then the other
+    lockstep nodes; each waits, bounded, until the recorder acknowledged what it published (a
+    reliable resend dies with its writer). The recorder last: it drains what it holds and finalizes
+    the file."""
+    if first in group.procs and group.procs[first].running():
+        group.stop(first)
+    group.stop_all(except_names=[T.RECORDER_NODE])
+    if T.RECORDER_NODE in group.procs and T.RECORDER_NODE not in group.exit_codes:
+        group.stop(T.RECORDER_NODE, timeout_s=40.0)  # (drain_max_s 30 s)
+    return group.stop_all()
 
 
 def _check_log(mcap_path: Path, num_steps: int, sim_rc: int | None, code: int) -> int:
