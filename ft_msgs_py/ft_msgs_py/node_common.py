@@ -4,8 +4,10 @@ Every node process runs ``run_nodes``: a private ``rclpy.Context`` initialised f
 (``--ros-args --params-file ...``) with rclpy's own signal handlers disabled; SIGINT and SIGTERM only
 set a flag, the loop notices it within one ``TICK_PERIOD_S`` slice of spinning (the executor handles
 every event of the slice without returning to Python: a ``spin_once`` per message cost the composed
-process about a fifth of its time), destroys the nodes, shuts the context down and returns 0. A node
-ends the process earlier by setting ``finished`` / ``exit_code``.
+process about a fifth of its time; ``SliceTimer`` ends a slice that events would keep going; in the
+composed process the slices deliver the ``LocalBus``'s messages), marks every node ``stopping``,
+drains, waits for its reliable subscribers' acknowledgements, destroys the nodes, shuts the context
+down and returns 0. A node ends the process earlier by setting ``finished`` / ``exit_code``.
 
 Readiness (the graph's ReadyToTest): a node is ready once each of its publishers is matched with at
 least the subscriptions the graph contract expects, and each of its subscriptions with at least one
