@@ -59,11 +59,9 @@ class LocalBus:
     def __init__(self, topics: Iterable[str]) -> None:
         self.topics = frozenset(topics)
         self._subscribers: dict[str, list[Callback]] = {t: [] for t in self.topics}
-        self._publishers: dict[str, int] = dict.fromkeys(self.topics, 0)
+        self._publishers: dict[str, list[LocalPublisher]] = {t: [] for t in self.topics}
         self._queue: deque[tuple[Callback, bytes]] = deque()
         self._wake: Future | None = None
-        self._local_publishers: list[LocalPublisher] = []
-        self.delivered = 0  # callbacks run so far
 
     def carries(self, topic: str) -> bool:
         return topic in self.topics
@@ -71,16 +69,16 @@ class LocalBus:
     # --- endpoints ----------------------------------------------------------------------------
     def publisher(self, pub: Publisher) -> LocalPublisher:
         """Wrap a node's DDS publisher of a bus topic: in-process first, DDS for outside subscribers."""
-        self._publishers[pub.topic_name] += 1
         local = LocalPublisher(self, pub)
-        self._local_publishers.append(local)
+        self._publishers[pub.topic_name].append(local)
         return local
 
     def refresh_outside(self) -> None:
         """Re-read how many outside subscriptions each publisher has (the loop does it before every
         slice of ``drain``: a subscription matched during a slice gets messages from the next one)."""
-        for local in self._local_publishers:
-            local.refresh_outside()
+        for publishers in self._publishers.values():
+            for local in publishers:
+                local.refresh_outside()
 
     def subscribe(self, topic: str, callback: Callback) -> LocalSubscription:
         """An in-process subscription: ``callback(cdr_bytes)`` for every message published on ``topic``."""
@@ -91,7 +89,7 @@ class LocalBus:
         return len(self._subscribers[topic])
 
     def publisher_count(self, topic: str) -> int:
-        return self._publishers[topic]
+        return len(self._publishers[topic])
 
     def drive_clocks(self, clocks: Iterable[Clock]) -> None:
         """Set each of ``clocks`` (``use_sim_time`` ROSClocks) to every ``/clock`` message on the bus."""
@@ -140,7 +138,6 @@ class LocalBus:
             ran += 1
             if not ran & 63 and time.monotonic() >= deadline:
                 break
-        self.delivered += ran
         return ran
 
 

@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 from ft_bringup.bag import BagWriter, TopicSpec, serialize
-from ft_bringup.bag.fast_mcap import LOG_TIME_OFFSET, MESSAGE_HEAD, MESSAGE_OPCODE, PUBLISH_TIME_OFFSET
+from ft_bringup.bag.fast_mcap import LOG_TIME_OFFSET, MESSAGE_HEAD, PUBLISH_TIME_OFFSET, message_head
 from ft_bringup.bag.qos_yaml import qos_from_rclpy
 from ft_msgs_py import convert
 from ft_msgs_py import topics as T
@@ -73,7 +73,7 @@ class StepBlock:
             if fixed is None:
                 raise ValueError(f"StepBlock: no template for {topic} yet (write one step through the wire first)")
             channel = writer.channel_id(topic)
-            parts += [MESSAGE_HEAD.pack(MESSAGE_OPCODE, MESSAGE_HEAD.size - 9 + fixed.size, channel, 0, 0, 0),
+            parts += [message_head(channel, fixed.size, 0, 0),
                       fixed.template]
             self.records.append((channel, pos))
             times += [pos + LOG_TIME_OFFSET, pos + PUBLISH_TIME_OFFSET]

@@ -27,6 +27,13 @@ _MESSAGE_FIXED_LEN = 2 + 4 + 8 + 8
 LOG_TIME_OFFSET, PUBLISH_TIME_OFFSET = 15, 23
 
 
+def message_head(channel_id: int, data_length: int, log_time: int, publish_time: int, sequence: int = 0) -> bytes:
+    """The head of an MCAP Message record (opcode, length, channel, sequence, times) for a payload of
+    ``data_length`` bytes: the record is this head followed by the payload."""
+    return MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + data_length, channel_id, sequence, log_time,
+                             publish_time)
+
+
 def _extend_time_range(owner: object, empty: bool, log_time: int) -> None:
     """The message start/end times of the file's statistics or of a chunk, as mcap updates them."""
     if empty or log_time < owner.message_start_time:
@@ -49,8 +56,7 @@ class FastMessageWriter(Writer):
         if not self._Writer__chunk_builder:
             super().add_message(channel_id, log_time, data, publish_time, sequence)
             return
-        head = MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, sequence, log_time,
-                                 publish_time)
+        head = message_head(channel_id, len(data), log_time, publish_time, sequence)
         self.add_message_block(head + data, log_time, ((channel_id, 0),))
 
     def add_message_block(self, block: bytes, log_time: int, records: Sequence[tuple[int, int]]) -> None:

@@ -35,8 +35,8 @@ from rosidl_parser import definition as rosidl_def
 from ft_msgs_py.cdr_size import exact_length
 
 from . import msgdefs, qos_yaml
-from .fast_mcap import _MESSAGE_FIXED_LEN, MESSAGE_HEAD, MESSAGE_OPCODE
 from .fast_mcap import FastMessageWriter as McapWriter
+from .fast_mcap import message_head
 
 SYNC_CHECK_EVERY = 32
 ROS_DISTRO = 'jazzy'
@@ -316,8 +316,7 @@ class BagWriter:
         records: list[tuple[int, int]] = []
         pos = 0
         for channel_id, data in messages:
-            head = MESSAGE_HEAD.pack(MESSAGE_OPCODE, _MESSAGE_FIXED_LEN + len(data), channel_id, 0, log_time_ns,
-                                     log_time_ns)
+            head = message_head(channel_id, len(data), log_time_ns, log_time_ns)
             records.append((channel_id, pos))
             parts += (head, data)
             pos += len(head) + len(data)
