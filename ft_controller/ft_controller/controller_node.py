@@ -42,7 +42,7 @@ class ControllerNode(LockstepNode):
         k = self.next_step
         while self.samples.has(k) and self.desired.has(k) and self.modes.has(k - 1):
             tau = self.core.compute(self.samples.pop(k), self.desired.pop(k), self.modes.pop(k - 1))
-            self.pub_command.publish(self.wire.command(tau))
+            self.publish_record(self.pub_command, self.wire.command(tau), tau)
             k = self.next_step = k + 1
 
 

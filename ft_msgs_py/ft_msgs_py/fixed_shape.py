@@ -117,12 +117,44 @@ class FixedShapeSerializer:
         self._tail = self.template[pos:]
         self._packers = tuple(None if s.kind == "float64[]" else struct.Struct(_FORMATS[s.kind]).pack
                               for s in self.slots)
+        # the fast path: the whole message as one struct (constant pieces as byte strings), packed
+        # from the values in byte order; anything it refuses goes through the checked path
+        fmt = "<"
+        for i, piece in zip(self._order, self._pieces, strict=True):
+            slot = self.slots[i]
+            fmt += f"{len(piece)}s" + (f"{slot.count}d" if slot.kind == "float64[]" else _FORMATS[slot.kind][1:])
+        self._struct = struct.Struct(fmt + f"{len(self._tail)}s")
+        self._fast = tuple((piece, i, self.slots[i].count if self._packers[i] is None else 0)
+                           for i, piece in zip(self._order, self._pieces, strict=True))
 
     def serialize(self, *values: Any) -> bytes:
         """The CDR bytes with ``values`` (one per slot, in order) in their slots.
 
-        A ``float64[]`` value must have exactly the template's length (ValueError naming the slot).
+        A ``float64[]`` value (an array or a sequence of numbers) must have exactly the template's
+        length (ValueError naming the slot).
         """
+        if len(values) == len(self._plan):
+            args: list[Any] = []
+            for piece, i, count in self._fast:  # count: of a float64[] slot, 0 for a number
+                args.append(piece)
+                value = values[i]
+                if not count:
+                    args.append(value)
+                    continue
+                if isinstance(value, np.ndarray):
+                    value = value.tolist()
+                if type(value) not in (list, tuple) or len(value) != count:
+                    break
+                args += value
+            else:
+                args.append(self._tail)
+                try:
+                    return self._struct.pack(*args)
+                except (struct.error, TypeError):
+                    pass  # the checked path says what is wrong
+        return self._serialize_checked(values)
+
+    def _serialize_checked(self, values: Sequence[Any]) -> bytes:
         if len(values) != len(self._plan):
             raise ValueError(f"serialize: expected {len(self._plan)} values, got {len(values)}")
         parts = []

@@ -125,18 +125,18 @@ class SupervisorOutput:
         z = np.zeros(n, dtype=bool)
         return cls(-1, Stage.NORMAL, strategy, z.copy(), z.copy(), z.copy(), act, np.ones(n))
 
+    def to_list(self) -> list[float]:
+        """The values of ``supervisor_layout(n)`` in its order, as Python numbers (flags as bools)."""
+        return [float(self.step), float(self.stage), float(self.strategy), float(self.failure_count),
+                *self.failed.tolist(), *self.brake.tolist(), *self.lock.tolist(), *self.active.tolist(),
+                *self.weights.tolist(),
+                float(self.failure_step), float(self.detected_step), float(self.emergency_end_step),
+                float(self.recovery_end_step), float(self.target_path_time_s), float(self.path_time_offset_s),
+                float(self.safe_stop)]
+
     def to_array(self) -> np.ndarray:
-        """The flat array of ``supervisor_layout(n)``, filled field by field (no concatenation)."""
-        n = self.failed.shape[0]
-        out = np.empty(supervisor_layout(n).size)
-        out[:4] = (self.step, int(self.stage), int(self.strategy), self.failure_count)
-        i = 4
-        for part in (self.failed, self.brake, self.lock, self.active, self.weights):
-            out[i:i + n] = part
-            i += n
-        out[i:] = (self.failure_step, self.detected_step, self.emergency_end_step, self.recovery_end_step,
-                   self.target_path_time_s, self.path_time_offset_s, float(self.safe_stop))
-        return out
+        """The flat array of ``supervisor_layout(n)`` (``to_list``)."""
+        return np.array(self.to_list(), dtype=float)
 
     @classmethod
     def from_array(cls, data: np.ndarray, n: int) -> SupervisorOutput:
@@ -185,20 +185,15 @@ class DesiredState:
     ee_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     ee_acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
+    def to_list(self) -> list[float]:
+        """The values of ``desired_layout(n)`` in its order, as Python numbers (``controlled`` as bools)."""
+        return [float(self.step), *self.position.tolist(), *self.velocity.tolist(), *self.acceleration.tolist(),
+                *self.controlled.tolist(), float(self.path_time_s), *self.ee_pose.tolist(),
+                *self.ee_velocity.tolist(), *self.ee_acceleration.tolist()]
+
     def to_array(self) -> np.ndarray:
-        """The flat array of ``desired_layout(n)``, filled field by field (no concatenation)."""
-        n = self.position.shape[0]
-        out = np.empty(desired_layout(n).size)
-        out[0] = self.step
-        i = 1
-        for part in (self.position, self.velocity, self.acceleration, self.controlled):
-            out[i:i + n] = part
-            i += n
-        out[i] = self.path_time_s
-        out[i + 1:i + 4] = self.ee_pose
-        out[i + 4:i + 7] = self.ee_velocity
-        out[i + 7:i + 10] = self.ee_acceleration
-        return out
+        """The flat array of ``desired_layout(n)`` (``to_list``)."""
+        return np.array(self.to_list(), dtype=float)
 
     @classmethod
     def from_array(cls, data: np.ndarray, n: int) -> DesiredState:

@@ -10,9 +10,14 @@ nodes can subscribe to every topic as in the separate layout (an outside *publis
 is not heard, as it would break the lockstep anyway).
 
 The callbacks receive exactly the bytes they would have taken from DDS (the same ``raw=True``
-subscription callbacks), so the nodes' decoding, joins and results are unchanged. ``/clock`` on the
-bus also drives the clocks of the process's ``use_sim_time`` nodes (their TimeSources are detached:
-``drive_clocks``).
+subscription callbacks). A publisher may hand over with the bytes the record it serialized them
+from (``publish(data, record)``): the nodes' subscribers then take that record instead of decoding
+the bytes (``record_of``), as rclcpp's intra-process subscriptions take the message object and the
+direct runner's cores take each other's records; the recorder and outside subscribers get the bytes.
+The record is shared, so no node may change it (nor the producer what it returned): the cores never
+do, and ``LocalBus(read_only_records=True)`` (``ft_bringup.composed --read-only-records``) makes its
+arrays read-only to check it, a change then raising. ``/clock`` on the bus drives the one clock the
+process's ``use_sim_time`` nodes share (``drive_clocks``; their TimeSources are detached).
 
 Only bytes and ROS messages are published; a message object is serialized once for the in-process
 subscribers (the rare events and diagnostics), cut to its exact CDR length as DDS delivers it.
@@ -23,21 +28,24 @@ slice on, as a late joiner of a volatile topic does.
 
 from __future__ import annotations
 
+import struct
 import time
 import weakref
 from collections import deque
 from collections.abc import Callable, Iterable
 from typing import Any
 
+import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.publisher import Publisher
 from rclpy.task import Future
-from rclpy.time import Time
 
 from ft_msgs_py.fixed_shape import serialize as exact_bytes
 
 Callback = Callable[[bytes], None]
+_CLOCK_TIME = struct.Struct("<iI")  # rosgraph_msgs/Clock: sec, nanosec (little-endian CDR)
 
 _BUSES: weakref.WeakKeyDictionary[Context, LocalBus] = weakref.WeakKeyDictionary()
 
@@ -56,12 +64,15 @@ def bus_of(context: Context) -> LocalBus | None:
 class LocalBus:
     """Queues each published message for the in-process subscriptions of its topic (``topics``)."""
 
-    def __init__(self, topics: Iterable[str]) -> None:
+    def __init__(self, topics: Iterable[str], read_only_records: bool = False) -> None:
         self.topics = frozenset(topics)
+        self.read_only_records = read_only_records
         self._subscribers: dict[str, list[Callback]] = {t: [] for t in self.topics}
         self._publishers: dict[str, list[LocalPublisher]] = {t: [] for t in self.topics}
-        self._queue: deque[tuple[Callback, bytes]] = deque()
+        self._callbacks: dict[str, tuple[Callback, ...]] = {t: () for t in self.topics}  # what a message reaches
+        self._queue: deque[tuple[tuple[Callback, ...], bytes]] = deque()  # (its callbacks, bytes) per message
         self._wake: Future | None = None
+        self._records: dict[str, tuple[bytes, Any]] = {}  # topic -> (bytes, record) of its last message
 
     def carries(self, topic: str) -> bool:
         return topic in self.topics
@@ -83,10 +94,23 @@ class LocalBus:
     def subscribe(self, topic: str, callback: Callback) -> LocalSubscription:
         """An in-process subscription: ``callback(cdr_bytes)`` for every message published on ``topic``."""
         self._subscribers[topic].append(callback)
+        self._callbacks[topic] = tuple(self._subscribers[topic])
         return LocalSubscription(self, topic)
 
     def subscriber_count(self, topic: str) -> int:
         return len(self._subscribers[topic])
+
+    # --- records ------------------------------------------------------------------------------
+    def keep_record(self, topic: str, data: bytes, record: Any) -> Any:
+        """Remember ``record`` as what the message ``data`` of ``topic`` holds (its arrays made
+        read-only if the bus checks ``read_only_records``)."""
+        self._records[topic] = (data, read_only(record) if self.read_only_records else record)
+        return record
+
+    def record_of(self, topic: str, data: bytes) -> Any:
+        """The record of this very bytes object (the topic's last message on the bus), or None."""
+        hit = self._records.get(topic)
+        return hit[1] if hit is not None and hit[0] is data else None
 
     def publisher_count(self, topic: str) -> int:
         return len(self._publishers[topic])
@@ -94,29 +118,31 @@ class LocalBus:
     def drive_clocks(self, clocks: Iterable[Clock]) -> None:
         """Set each of ``clocks`` (``use_sim_time`` ROSClocks) to every ``/clock`` message on the bus."""
         targets = list(clocks)
+        handles = [clock.handle for clock in targets]
+        ros_time = ClockType.ROS_TIME
 
-        def on_clock(cdr: bytes) -> None:
-            sec = int.from_bytes(cdr[4:8], "little", signed=True)
-            nanosec = int.from_bytes(cdr[8:12], "little")
-            now = Time(seconds=sec, nanoseconds=nanosec, clock_type=ClockType.ROS_TIME)
-            for clock in targets:
-                clock.set_ros_time_override(now)
+        def on_clock(cdr: bytes) -> None:  # ROSClock.set_ros_time_override, without a Time object
+            sec, nanosec = _CLOCK_TIME.unpack_from(cdr, 4)  # builtin_interfaces/Time after the CDR header
+            point = _rclpy.rcl_time_point_t(sec * 1_000_000_000 + nanosec, ros_time)
+            for handle in handles:  # single-threaded: the nodes, and their clocks, outlive the drain loop
+                handle.set_ros_time_override(point)
 
         if targets:
             self.subscribe("/clock", on_clock)
 
     # --- delivery -----------------------------------------------------------------------------
     def deliver(self, topic: str, data: bytes) -> None:
-        subs = self._subscribers[topic]
-        if not subs:
+        """Queue ``data`` for the callbacks subscribed to ``topic`` now."""
+        callbacks = self._callbacks[topic]
+        if not callbacks:
             return
         queue = self._queue
         if not queue and self._wake is not None and not self._wake.done():
             self._wake.set_result(None)  # the executor's slice ends: the loop drains the bus
-        for callback in subs:
-            queue.append((callback, data))
+        queue.append((callbacks, data))
 
     def pending(self) -> int:
+        """Messages queued (each for one or more callbacks)."""
         return len(self._queue)
 
     def wake_future(self) -> Future:
@@ -127,18 +153,48 @@ class LocalBus:
         return self._wake
 
     def drain(self, deadline: float) -> int:
-        """Run queued callbacks in order (each may queue more) until empty or ``deadline``
-        (``time.monotonic()``, checked every 64 callbacks); returns how many ran."""
+        """Run the queued messages' callbacks in order (each may queue more) until empty or
+        ``deadline`` (``time.monotonic()``, checked every 16 messages); returns how many callbacks ran."""
         queue = self._queue
         popleft = queue.popleft
-        ran = 0
+        ran = messages = 0
         while queue:
-            callback, data = popleft()
-            callback(data)
-            ran += 1
-            if not ran & 63 and time.monotonic() >= deadline:
+            callbacks, data = popleft()
+            for callback in callbacks:
+                callback(data)
+            ran += len(callbacks)
+            messages += 1
+            if not messages & 15 and time.monotonic() >= deadline:
                 break
         return ran
+
+
+#: Per record class, the attributes that held arrays in its first instance (checked on every use).
+_ARRAY_ATTRS: dict[type, tuple[str, ...]] = {}
+
+
+def read_only(record: Any) -> Any:
+    """``record`` (an array, or an object whose attributes are) with its numpy arrays made read-only."""
+    if isinstance(record, np.ndarray):
+        record.setflags(write=False)
+        return record
+    names = _ARRAY_ATTRS.get(type(record))
+    if names is None:
+        names = _ARRAY_ATTRS[type(record)] = tuple(k for k, v in vars(record).items() if isinstance(v, np.ndarray))
+    for name in names:
+        value = getattr(record, name)
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return record
+
+
+def publish(pub: Any, data: bytes, record: Any) -> None:
+    """Publish the CDR bytes ``data`` of ``record``: on a bus the in-process subscribers read
+    ``record`` itself; a DDS publisher sends the bytes."""
+    if isinstance(pub, LocalPublisher):
+        pub.publish(data, record)
+    else:
+        pub.publish(data)
 
 
 class LocalPublisher:
@@ -150,15 +206,21 @@ class LocalPublisher:
         self.bus = bus
         self.pub = pub
         self.topic_name = pub.topic_name
+        self._subscribers = bus._subscribers[self.topic_name]  # noqa: SLF001 -- the bus's list, grows in place
         self.outside = 0
         self.refresh_outside()
 
     def refresh_outside(self) -> None:
         self.outside = self.pub.get_subscription_count()  # the bus's nodes have no DDS subscription
 
-    def publish(self, msg: Any) -> None:
-        if self.bus.subscriber_count(self.topic_name):
-            self.bus.deliver(self.topic_name, msg if isinstance(msg, bytes) else exact_bytes(msg))
+    def publish(self, msg: Any, record: Any = None) -> None:
+        """Queue ``msg`` (bytes or a ROS message) for the in-process subscribers, with ``record`` (what
+        ``msg`` was serialized from, if given) as what they read of it; to DDS if watched outside."""
+        if self._subscribers:
+            data = msg if isinstance(msg, bytes) else exact_bytes(msg)
+            if record is not None:
+                self.bus.keep_record(self.topic_name, data, record)
+            self.bus.deliver(self.topic_name, data)
         if self.outside:
             self.pub.publish(msg)
 

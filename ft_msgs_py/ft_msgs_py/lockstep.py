@@ -16,13 +16,13 @@ commands carry none (ros2_control's plain Float64MultiArray), so the i-th comman
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from ft_msgs_py import node_common
+from ft_msgs_py import local_bus, node_common
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
@@ -160,6 +160,7 @@ class StepBuffer(Generic[V]):
         self.what = what
         self._values: dict[int, V] = {}
         self.consumed_below = -(2**62)
+        self.has: Callable[[int], bool] = self._values.__contains__  # is a value of this step held?
 
     def put(self, step: int, value: V) -> bool:
         """Store ``value`` for ``step``; False (ignored) if that step was consumed already or is held."""
@@ -167,9 +168,6 @@ class StepBuffer(Generic[V]):
             return False
         self._values[step] = value
         return True
-
-    def has(self, step: int) -> bool:
-        return step in self._values
 
     def pop(self, step: int) -> V:
         value = self._values.pop(step)
@@ -194,15 +192,13 @@ class CountedBuffer(Generic[V]):
         self.what = what
         self.received = 0
         self._values: dict[int, V] = {}
+        self.has: Callable[[int], bool] = self._values.__contains__  # is value ``index`` held?
 
     def put(self, value: V) -> int:
         index = self.received
         self._values[index] = value
         self.received += 1
         return index
-
-    def has(self, index: int) -> bool:
-        return index in self._values
 
     def pop(self, index: int) -> V:
         value = self._values.pop(index)
@@ -223,24 +219,6 @@ class StepTiming:
     @property
     def loop_wall_s(self) -> float:
         return max(0.0, self.end_wall - self.start_wall)
-
-
-#: The record last decoded from a message, per (topic, decoder): the in-process bus hands one bytes
-#: object to every subscriber in the process, which then share one decoded record, as the direct
-#: runner's cores share theirs (the cores read their inputs and never change them). Over DDS every
-#: subscription takes its own bytes, so nothing is shared.
-_LAST_DECODED: dict[tuple[Any, ...], tuple[bytes, Any]] = {}
-
-
-def _shared(key: tuple[Any, ...], cdr: bytes) -> Any:
-    """The record decoded from this very bytes object, or None."""
-    hit = _LAST_DECODED.get(key)
-    return hit[1] if hit is not None and hit[0] is cdr else None
-
-
-def _share(key: tuple[Any, ...], cdr: bytes, item: V) -> V:
-    _LAST_DECODED[key] = (cdr, item)
-    return item
 
 
 class LockstepNode(node_common.GraphNode):
@@ -297,6 +275,11 @@ class LockstepNode(node_common.GraphNode):
         self.readiness.expect_subscription(sub, expected_publishers(topic, self.graph_nodes))
         return sub
 
+    def publish_record(self, pub: Any, data: bytes, record: Any) -> None:
+        """Publish ``data``, the CDR bytes of ``record``: subscribers in this process (the bus) read
+        ``record`` itself (``local_bus.publish``), DDS subscribers the bytes. Nobody may change it."""
+        local_bus.publish(pub, data, record)
+
     def array_message(self, cdr: bytes, topic: str) -> ArrayMessage | None:
         """A raw Float64MultiArray as ``ArrayMessage`` for ``convert``; None (logged) if malformed."""
         try:
@@ -310,39 +293,51 @@ class LockstepNode(node_common.GraphNode):
         """Compute and publish every step whose inputs are all in (each node's own)."""
         raise NotImplementedError
 
+    def _record_of(self) -> Callable[[str, bytes], Any]:
+        """``record_of(topic, cdr)``: the record a publisher in this process put on the bus with these
+        very bytes (or that another subscriber decoded from them), else None; over DDS always None
+        (every subscription decodes its own bytes)."""
+        return (lambda topic, cdr: None) if self.bus is None else self.bus.record_of
+
+    def _keep_record(self, topic: str, cdr: bytes, record: V) -> V:
+        """``record`` decoded from ``cdr``: on a bus, shared with the process's other subscribers."""
+        return record if self.bus is None else self.bus.keep_record(topic, cdr, record)
+
     def subscribe_samples(self, buffer: StepBuffer) -> None:
         """``/joint_states`` (raw CDR, ``wire.decode_joint_state``) into ``buffer`` by step, then ``advance()``."""
-        key = (T.JOINT_STATES, self.dt_s)
+        topic = T.JOINT_STATES
+        record_of, put, advance = self._record_of(), buffer.put, self.advance
 
         def on_cdr(cdr: bytes) -> None:
-            sample = _shared(key, cdr)
+            sample = record_of(topic, cdr)
             if sample is None:
                 try:
-                    sample = _share(key, cdr, decode_joint_state(cdr, self.dt_s))
+                    sample = self._keep_record(topic, cdr, decode_joint_state(cdr, self.dt_s))
                 except ValueError as exc:
                     self.get_logger().error(f"{T.JOINT_STATES}: dropped a message: {exc}",
                                             throttle_duration_sec=1.0)
                     return
-            self._keep(buffer, T.JOINT_STATES, sample.step, sample)
+            if not put(sample.step, sample):
+                self.ignore(topic, sample.step)
+            advance()
 
         self.contract_subscription(T.JOINT_STATES, on_cdr, raw=True)
 
     def subscribe_stepped(self, topic: str, buffer: StepBuffer, decode: Any, min_step: int = -1) -> None:
         """A labelled Float64MultiArray topic (mode, desired state, fault truth; raw CDR) into ``buffer``
         by the step it carries, decoded by ``decode(msg, n)``; steps below ``min_step`` are not kept."""
-        key = (topic, decode, self.n)
+        record_of, put, advance = self._record_of(), buffer.put, self.advance
 
         def on_cdr(cdr: bytes) -> None:
-            item = _shared(key, cdr)
+            item = record_of(topic, cdr)
             if item is None:
                 msg = self.array_message(cdr, topic)
                 if msg is None:
                     return
-                item = _share(key, cdr, decode(msg, self.n))
-            if item.step >= min_step:
-                self._keep(buffer, topic, item.step, item)
-            else:
-                self.advance()
+                item = self._keep_record(topic, cdr, decode(msg, self.n))
+            if item.step >= min_step and not put(item.step, item):
+                self.ignore(topic, item.step)
+            advance()
 
         self.contract_subscription(topic, on_cdr, raw=True)
 
@@ -351,23 +346,19 @@ class LockstepNode(node_common.GraphNode):
         malformed command still counts, as NaNs, which the simulator core's guard turns into a safe stop."""
         from ft_msgs_py import convert
 
-        key = (T.COMMANDS, self.n)
+        topic = T.COMMANDS
+        record_of = self._record_of()
 
         def on_cdr(cdr: bytes) -> None:
-            command = _shared(key, cdr)
+            command = record_of(topic, cdr)
             if command is None:
-                msg = self.array_message(cdr, T.COMMANDS)
-                command = np.full(self.n, np.nan) if msg is None else _share(
-                    key, cdr, convert.msg_to_command(msg, self.n))
+                msg = self.array_message(cdr, topic)
+                command = np.full(self.n, np.nan) if msg is None else self._keep_record(
+                    topic, cdr, convert.msg_to_command(msg, self.n))
             buffer.put(command)
             self.advance()
 
         self.contract_subscription(T.COMMANDS, on_cdr, raw=True)
-
-    def _keep(self, buffer: StepBuffer, topic: str, step: int, item: Any) -> None:
-        if not buffer.put(step, item):
-            self.ignore(topic, step)
-        self.advance()
 
     def ignore(self, what: str, step: int) -> None:
         """A message for a step already consumed (a duplicate, or an outside publisher)."""

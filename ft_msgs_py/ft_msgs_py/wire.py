@@ -104,10 +104,10 @@ class WireEncoder:
         return self._encode(T.COMMANDS, lambda: convert.command_to_msg(tau), tau)
 
     def mode(self, mode: SupervisorOutput) -> bytes:
-        return self._encode(T.SUPERVISOR_MODE, lambda: convert.mode_to_msg(mode), mode.to_array())
+        return self._encode(T.SUPERVISOR_MODE, lambda: convert.mode_to_msg(mode), mode.to_list())
 
     def desired(self, desired: DesiredState) -> bytes:
-        return self._encode(T.DESIRED_STATE, lambda: convert.desired_to_msg(desired), desired.to_array())
+        return self._encode(T.DESIRED_STATE, lambda: convert.desired_to_msg(desired), desired.to_list())
 
 
 _U32 = struct.Struct("<I")

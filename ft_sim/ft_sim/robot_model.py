@@ -78,10 +78,9 @@ class RobotDynamics:
     # --- kinematics -------------------------------------------------------------------------
     def tip_pose(self, q: np.ndarray) -> np.ndarray:
         """(x, y, phi) of the tip frame in the world."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        placement = self.data.oMf[self._tip_id]
-        rot = placement.rotation
-        return np.array([placement.translation[0], placement.translation[1], np.arctan2(rot[1, 0], rot[0, 0])])
+        pin.forwardKinematics(self.model, self.data, q)
+        h = pin.updateFramePlacement(self.model, self.data, self._tip_id).homogeneous  # only the tip frame
+        return np.array((h[0, 3], h[1, 3], np.arctan2(h[1, 0], h[0, 0])))
 
     # --- reduction --------------------------------------------------------------------------
     def reduced(self, locked: Mapping[int, float]) -> RobotDynamics:

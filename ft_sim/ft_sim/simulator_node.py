@@ -112,8 +112,8 @@ class SimulatorNode(LockstepNode):
         t_ns = k * self.dt_ns
         # the critical path first: the controller, supervisor and planner wait for these two
         wire = self.wire
-        self.pub_joints.publish(wire.joint_states(sample))
-        self.pub_truth.publish(wire.fault_truth(truth))
+        self.publish_record(self.pub_joints, wire.joint_states(sample), sample)
+        self.publish_record(self.pub_truth, wire.fault_truth(truth), truth)
         self.pub_clock.publish(wire.clock(t_ns))
         self.pub_ee.publish(wire.ee_pose(ee, t_ns))
         for event in self.core.pop_events():

@@ -18,6 +18,7 @@ from rclpy.context import Context
 
 from ft_msgs_py import convert, node_common
 from ft_msgs_py import topics as T
+from ft_msgs_py.layouts import DesiredState
 from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode
 from ft_supervisor.planner_core import build_planner_core
 
@@ -35,13 +36,16 @@ class PlannerNode(LockstepNode):
         self.subscribe_samples(self.samples)
         self.subscribe_stepped(T.SUPERVISOR_MODE, self.modes, convert.msg_to_mode)
 
+    def publish_desired(self, desired: DesiredState) -> None:
+        self.publish_record(self.pub_desired, self.wire.desired(desired), desired)
+
     def advance(self) -> None:
         k = self.next_step
         while self.samples.has(k) and self.modes.has(k - 1):
             sample, mode = self.samples.pop(k), self.modes.pop(k - 1)
             if k == 0:
-                self.pub_desired.publish(self.wire.desired(self.core.desired(0, sample, mode)))
-            self.pub_desired.publish(self.wire.desired(self.core.desired(k + 1, sample, mode)))
+                self.publish_desired(self.core.desired(0, sample, mode))
+            self.publish_desired(self.core.desired(k + 1, sample, mode))
             k = self.next_step = k + 1
 
 

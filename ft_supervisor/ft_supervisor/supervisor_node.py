@@ -50,7 +50,7 @@ class SupervisorNode(LockstepNode):
             tau_prev = np.zeros(self.n) if k == 0 else self.commands.pop(k - 1)
             sample = self.samples.pop(k)
             mode = self.core.update(sample, self.truths.pop(k), tau_prev)
-            self.pub_mode.publish(self.wire.mode(mode))
+            self.publish_record(self.pub_mode, self.wire.mode(mode), mode)
             for event in self.core.pop_events():
                 self.pub_events.publish(convert.event_msg(event))
             if self.core.diagnostics_due(mode, T.DIAGNOSTICS_PERIOD_STEPS):

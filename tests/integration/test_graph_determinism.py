@@ -33,13 +33,16 @@ def positions(mcap: Path, dt_ns: int) -> dict[int, np.ndarray]:
 
 
 def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path) -> None:
+    """Through a failure and its recovery. The composed run shares its records read-only, so it also
+    checks that no node changes what it published or what it received (that would raise)."""
     scenario = graph_api.load(graph_api.FAILURE_SCENARIO, graph_api.SHORT_FAILURE)
     dt_ns = round(scenario["run"]["dt_s"] * 1e9)
     steps = round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"])
     runs = {}
     for mode in ("separate", "composed"):
         rc = graph_runner.run_graph(scenario, tmp_path / mode, processes=mode, write_outputs=False,
-                                    peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+                                    peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S,
+                                    read_only_records=mode == "composed")
         assert rc == 0, mode
         runs[mode] = positions(tmp_path / mode / "run.mcap", dt_ns)
     run_direct(scenario, tmp_path / "direct")

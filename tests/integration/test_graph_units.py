@@ -432,14 +432,62 @@ def test_bare_round_trips_run(domain_id: int) -> None:
     assert 0.0 < wall < 60.0
 
 
-def test_decoded_records_are_shared_only_for_the_same_bytes_object() -> None:
-    """The bus's subscribers of one message share its decoded record; bytes taken from DDS (a new
-    object per subscription, even with equal content) are decoded again."""
-    key = ("/test/topic", 4)
+def test_bus_records_are_found_only_for_the_same_bytes_object() -> None:
+    """A record kept with a message is what the bus's subscribers of that very bytes object read;
+    bytes taken from DDS (a new object per subscription, even with equal content) are decoded again."""
+    from ft_msgs_py.local_bus import LocalBus
+
+    bus = LocalBus(["/test/topic", "/test/other"])
     cdr = bytes(range(16))
-    record = object()
-    assert lockstep._shared(key, cdr) is None
-    assert lockstep._share(key, cdr, record) is record
-    assert lockstep._shared(key, cdr) is record
-    assert lockstep._shared(key, bytes(bytearray(cdr))) is None  # equal bytes, another message
-    assert lockstep._shared(("/test/other", 4), cdr) is None
+    record = np.arange(3.0)
+    assert bus.record_of("/test/topic", cdr) is None
+    assert bus.keep_record("/test/topic", cdr, record) is record
+    assert bus.record_of("/test/topic", cdr) is record
+    assert bus.record_of("/test/topic", bytes(bytearray(cdr))) is None  # equal bytes, another message
+    assert bus.record_of("/test/other", cdr) is None
+    assert record.flags.writeable  # not checked unless asked (below)
+
+
+def test_read_only_records_make_a_change_to_a_shared_record_raise() -> None:
+    """``read_only_records``: the arrays of a kept record become read-only, so a node that changed
+    what it published, or what it received, would raise instead of changing what the others read."""
+    from ft_msgs_py.local_bus import LocalBus
+    from ft_msgs_py.samples import JointSample
+
+    bus = LocalBus(["/joint_states", "/commands"], read_only_records=True)
+    sample = JointSample(2, 0.002, np.arange(4.0), np.ones(4), np.zeros(4))
+    bus.keep_record("/joint_states", b"s", sample)
+    tau = np.ones(4)
+    bus.keep_record("/commands", b"c", tau)
+    for array in (sample.position, sample.velocity, sample.effort, tau):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 5.0
+    assert sample.position[0] == 0.0 and tau[0] == 1.0
+
+
+def test_in_process_subscribers_read_the_published_record(tmp_path: Path, domain_id: int) -> None:
+    """Composed: a node's subscribers in the process take the record the publisher serialized
+    (rclcpp's intra-process rule: the message object, not its bytes); bytes published without one
+    are decoded, once for all the subscribers."""
+    import time
+
+    from ft_msgs_py.samples import JointSample
+
+    context, built = _composed(tmp_path, domain_id, intra_process=True)
+    try:
+        by_name = {n.get_name(): n for n in built}
+        sim, sup = by_name[T.SIMULATOR_NODE], by_name[T.SUPERVISOR_NODE]
+        sample = JointSample(0, 0.0, np.arange(4.0), np.ones(4), np.zeros(4))
+        sim.publish_record(sim.pub_joints, sim.wire.joint_states(sample), sample)
+        sim.bus.drain(time.monotonic() + 5.0)
+        assert sup.samples.has(0)  # the supervisor waits for truth 0: the sample is still held
+        assert sup.samples.pop(0) is sample
+        plain = JointSample(1, 0.001, np.arange(4.0) + 1.0, np.ones(4), np.zeros(4))
+        raw = sim.wire.joint_states(plain)
+        sim.pub_joints.publish(raw)  # no record: decoded from the bytes
+        sim.bus.drain(time.monotonic() + 5.0)
+        decoded = sup.samples.pop(1)
+        assert decoded is not plain and decoded is sim.bus.record_of(T.JOINT_STATES, raw)
+        np.testing.assert_array_equal(decoded.position, plain.position)
+    finally:
+        _teardown(context, built)

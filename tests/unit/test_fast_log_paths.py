@@ -83,6 +83,24 @@ def test_fixed_shape_refuses_a_wrong_length_and_a_wrong_message() -> None:
         FixedShapeSerializer(convert.command_to_msg(np.zeros(0)), [("data", "float64[]")])
 
 
+def test_fixed_shape_takes_sequences_and_checks_each_slots_length() -> None:
+    """The one-struct fast path: lists, tuples and arrays of any numeric dtype give the bytes of the
+    float64 array; two arrays whose wrong lengths add up to the right total are still refused."""
+    names = ["a", "b", "c", "d"]
+    msg = convert.sample_to_joint_state(JointSample(0, 0.0, np.zeros(4), np.zeros(4), np.zeros(4)), names, 1e-3)
+    fixed = FixedShapeSerializer(msg, [("header.stamp.sec", "int32"), ("header.stamp.nanosec", "uint32"),
+                                       ("position", "float64[]"), ("velocity", "float64[]"), ("effort", "float64[]")])
+    ref = fixed.serialize(1, 2, np.array([1.0, 2.0, 3.0, 4.0]), np.zeros(4), np.array([0.0, 1.0, 0.0, 1.0]))
+    assert fixed.serialize(1, 2, [1, 2, 3, 4], (0.0,) * 4, np.array([False, True, False, True])) == ref
+    assert fixed.serialize(1, 2, np.arange(1, 5, dtype=np.int32), np.zeros(4, np.float32), [0, 1.0, 0, True]) == ref
+    with pytest.raises(ValueError, match=r"serialize position: expected 4 values, got shape \(3,\)"):
+        fixed.serialize(1, 2, np.zeros(3), np.zeros(5), np.zeros(4))
+    with pytest.raises(ValueError, match=r"serialize position: expected 4 values, got shape \(4, 1\)"):
+        fixed.serialize(1, 2, np.zeros((4, 1)), np.zeros(4), np.zeros(4))
+    with pytest.raises(struct.error):
+        fixed.serialize(1.5, 2, np.zeros(4), np.zeros(4), np.zeros(4))  # an int32 slot
+
+
 def test_wire_encoder_checks_every_topic_against_rclpy() -> None:
     """Every per-step topic through WireEncoder with check_every=1: each message is compared with
     rclpy's serialization (RuntimeError on a difference) and decodes to the values put in."""

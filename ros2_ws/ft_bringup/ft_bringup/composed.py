@@ -25,12 +25,16 @@ from ft_msgs_py.lockstep import GRAPH_NODES, check_graph_nodes, publishers_of
 
 #: Command-line flag of the composed process: every message over DDS (no ``LocalBus``).
 NO_INTRA_PROCESS_FLAG = "--no-intra-process"
+#: Command-line flag of the composed process: the records shared in-process are read-only, so a node
+#: that changed one (its own output, or an input) raises (a check for changed cores; slower).
+READ_ONLY_RECORDS_FLAG = "--read-only-records"
 
 
-def build_nodes(context: Context, graph_nodes: Sequence[str], intra_process: bool = True
-                ) -> list[node_common.GraphNode]:
+def build_nodes(context: Context, graph_nodes: Sequence[str], intra_process: bool = True,
+                read_only_records: bool = False) -> list[node_common.GraphNode]:
     """The nodes of ``graph_nodes`` in one context (the simulator last, so the rest are up first);
-    ``intra_process``: their contract topics on one ``LocalBus`` (else over DDS only)."""
+    ``intra_process``: their contract topics on one ``LocalBus`` (else over DDS only), whose shared
+    records are read-only with ``read_only_records``."""
     from ft_bringup.recorder_node import RecorderNode
     from ft_controller.controller_node import ControllerNode
     from ft_sim.simulator_node import SimulatorNode
@@ -45,7 +49,8 @@ def build_nodes(context: Context, graph_nodes: Sequence[str], intra_process: boo
         T.SIMULATOR_NODE: SimulatorNode,
     }
     nodes: list[node_common.GraphNode] = []
-    bus = local_bus.attach(context, LocalBus(bus_topics(graph_nodes))) if intra_process else None
+    bus = (local_bus.attach(context, LocalBus(bus_topics(graph_nodes), read_only_records=read_only_records))
+           if intra_process else None)
     try:
         for name in makers:
             if name in graph_nodes:
@@ -70,15 +75,22 @@ def bus_topics(graph_nodes: Sequence[str]) -> list[str]:
 
 
 def drive_clocks(bus: LocalBus, nodes: Sequence[node_common.GraphNode]) -> int:
-    """The ``use_sim_time`` nodes' clocks follow ``/clock`` on the bus; their TimeSources' DDS
-    subscriptions are removed. Returns how many clocks the bus drives."""
+    """The ``use_sim_time`` nodes share one clock, which follows ``/clock`` on the bus; their
+    TimeSources' DDS subscriptions are removed. Returns how many nodes the bus's clock serves.
+
+    Their clocks would all be set from the same message anyway: one clock set a step instead of five
+    (``get_clock()`` of each node returns the shared one; rclpy keeps a node's clock private)."""
     sim_time = [n for n in nodes if n.get_clock().ros_time_is_active]
     if not bus.carries(T.CLOCK):
         share_clock(nodes)
         return 0
     for node in sim_time:
         node._time_source.detach_node()  # noqa: SLF001 -- destroys that node's /clock subscription
-    bus.drive_clocks(n.get_clock() for n in sim_time)
+    if sim_time:
+        shared = sim_time[0].get_clock()
+        for node in sim_time[1:]:
+            node._clock = shared  # noqa: SLF001 -- get_clock(), timers and rates use it
+        bus.drive_clocks([shared])
     return len(sim_time)
 
 
@@ -106,12 +118,15 @@ def main(argv: list[str] | None = None) -> int:
     section (default: all five)."""
     argv = list(sys.argv if argv is None else argv)
     ros_at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    flags = (NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG)
     intra_process = NO_INTRA_PROCESS_FLAG not in argv[:ros_at]
-    argv = [a for i, a in enumerate(argv) if not (i < ros_at and a == NO_INTRA_PROCESS_FLAG)]
+    read_only_records = READ_ONLY_RECORDS_FLAG in argv[:ros_at]
+    argv = [a for i, a in enumerate(argv) if not (i < ros_at and a in flags)]
 
     def build(context: Context) -> list[node_common.GraphNode]:
         names = _graph_nodes_from_args(argv)
-        return build_nodes(context, check_graph_nodes(names), intra_process=intra_process)
+        return build_nodes(context, check_graph_nodes(names), intra_process=intra_process,
+                           read_only_records=read_only_records)
 
     return node_common.run_nodes(build, argv)
 

@@ -186,12 +186,13 @@ class Monitor:
         self.context.try_shutdown()
 
 
-def _children(processes: str, graph_nodes: list[str], params: dict[str, Path], intra_process: bool = True
-              ) -> list[tuple[str, list[str]]]:
+def _children(processes: str, graph_nodes: list[str], params: dict[str, Path], intra_process: bool = True,
+              read_only_records: bool = False) -> list[tuple[str, list[str]]]:
     if processes == "composed":
-        from ft_bringup.composed import NO_INTRA_PROCESS_FLAG
+        from ft_bringup.composed import NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG
 
-        flags = [] if intra_process else [NO_INTRA_PROCESS_FLAG]
+        flags = ([] if intra_process else [NO_INTRA_PROCESS_FLAG]) + ([READ_ONLY_RECORDS_FLAG] if read_only_records
+                                                                       else [])
         return [(COMPOSED_NAME, process_tools.python_module_argv(
             "ft_bringup.composed", *flags, "--ros-args", "--params-file", str(params["all"])))]
     order = [T.RECORDER_NODE, T.CONTROLLER_NODE, T.SUPERVISOR_NODE, T.PLANNER_NODE, T.SIMULATOR_NODE]
@@ -211,7 +212,8 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
               record: bool = True, hold_at_end: bool = False, write_outputs: bool = True,
               echo: Any = None, stop: node_common.StopRequest | None = None,
               on_started: Callable[[process_tools.ProcessGroup], None] | None = None,
-              node_overrides: Mapping[str, Mapping[str, Any]] | None = None, intra_process: bool = True) -> int:
+              node_overrides: Mapping[str, Mapping[str, Any]] | None = None, intra_process: bool = True,
+              read_only_records: bool = False) -> int:
     """Run ``scenario`` through the node graph into ``out_dir``; returns the exit code (0 = success).
 
     Writes out_dir/run.mcap (if ``record``), scenario.yaml, graph/ (params, logs, timing.json) and,
@@ -222,7 +224,9 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
     ``on_started(group)`` is called once every child is started (tests use it to inject failures);
     ``node_overrides``: node -> {parameter: value} on top of the shipped files (e.g. an outside
     observer: ``extra_subscribers`` and the simulator's ``wait_for_nodes``); ``intra_process``: with
-    ``composed``, the nodes' topics in-process (``ft_msgs_py.local_bus``), else over DDS only.
+    ``composed``, the nodes' topics in-process (``ft_msgs_py.local_bus``), else over DDS only;
+    ``read_only_records``: with ``composed``, the records the nodes share are read-only (a check that
+    no node changes what it published or received: it would raise).
     """
     if processes not in PROCESS_MODES:
         raise ValueError(f"--processes: expected one of {PROCESS_MODES}, got {processes!r}")
@@ -258,7 +262,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
         print(f"{label}: {scenario.get('name') or 'scenario'}: {num_steps} steps, domain {dom}, "
               f"output {out}", file=sys.stderr, flush=True)
         code, sim_rc, wall = _run_children(processes, graph_nodes, params, dom, graph_dir, dt, num_steps,
-                                           label, echo, stop, on_started, intra_process)
+                                           label, echo, stop, on_started, intra_process, read_only_records)
     if record and mcap_path.exists():
         code = _check_log(mcap_path, num_steps, sim_rc, code)
     timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
@@ -280,8 +284,8 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
 def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path], dom: int, graph_dir: Path,
                   dt: float, num_steps: int, label: str, echo: Any,
                   stop: node_common.StopRequest | None,
-                  on_started: Callable[[process_tools.ProcessGroup], None] | None, intra_process: bool = True
-                  ) -> tuple[int, int | None, float]:
+                  on_started: Callable[[process_tools.ProcessGroup], None] | None, intra_process: bool = True,
+                  read_only_records: bool = False) -> tuple[int, int | None, float]:
     """Start, watch and stop the children; returns (code, simulator exit code, wall time [s])."""
     env = process_tools.graph_env(dom)
     own_stop = stop is None
@@ -295,7 +299,7 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     main_name = COMPOSED_NAME if processes == "composed" else T.SIMULATOR_NODE
     try:
         monitor = Monitor(dom, dt, num_steps, label)  # first, so that discovery finds it early
-        for name, argv in _children(processes, graph_nodes, params, intra_process):
+        for name, argv in _children(processes, graph_nodes, params, intra_process, read_only_records):
             group.start(name, argv)
         main = group.procs[main_name]
         if on_started is not None:

@@ -97,7 +97,6 @@ class RecorderNode(node_common.GraphNode):
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         specs = [TopicSpec(t.topic, t.type_name, qos_from_rclpy(t.qos)) for t in topics]
         self.writer = BagWriter(path, specs, metadata_extra=extra)
-        self.counts: dict[str, int] = {t.topic: 0 for t in topics}
         self._pending: list[tuple[int, bytes]] = []  # (channel, bytes) of one log time, not yet written
         self._pending_t = 0
         self.sim_time_ns = 0
@@ -117,28 +116,31 @@ class RecorderNode(node_common.GraphNode):
 
     def _callback(self, topic: str):  # noqa: ANN202
         channel = self.writer.channel_id(topic)
-        counts = self.counts
         pending = self._pending
         stamped = topic in STAMPED_TOPICS
 
         def on_message(data: bytes) -> None:
             if stamped:
-                self.sim_time_ns = max(self.sim_time_ns, header_stamp_ns(data))
+                stamp = header_stamp_ns(data)
+                if stamp > self.sim_time_ns:
+                    self.sim_time_ns = stamp
             t = self.sim_time_ns
             if pending and (t != self._pending_t or len(pending) >= BATCH_MAX):
                 self.flush()
             self._pending_t = t
             pending.append((channel, data))
-            counts[topic] += 1
-            self.last_message_wall = time.monotonic()
 
         return on_message
 
     def flush(self) -> None:
-        """Append the messages held back (those of the latest log time) to the file."""
-        if self._pending and not self.writer.closed:
+        """Append the messages held back (those of the latest log time) to the file; the time of the
+        last message is taken here (at most one tick late)."""
+        if not self._pending:
+            return
+        if not self.writer.closed:
             self.writer.write_many(self._pending, self._pending_t)
         self._pending.clear()
+        self.last_message_wall = time.monotonic()
 
     def tick(self) -> None:
         self.flush()

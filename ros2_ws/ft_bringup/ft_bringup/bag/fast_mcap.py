@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from itertools import chain
 
 import mcap
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import Writer
 
@@ -40,6 +42,18 @@ def _extend_time_range(owner: object, empty: bool, log_time: int) -> None:
         owner.message_start_time = log_time
     if log_time > owner.message_end_time:
         owner.message_end_time = log_time
+
+
+class BulkMessageIndex(MessageIndex):
+    """A chunk's MessageIndex written with one ``struct.pack`` for all its entries (the library
+    writes two ``write8`` calls an entry); the same bytes."""
+
+    def write(self, stream) -> None:  # noqa: ANN001 -- mcap's RecordBuilder
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 16)
+        stream.write(struct.pack(f"<{2 * len(self.records)}Q", *chain.from_iterable(self.records)))
+        stream.finish_record()
 
 
 class FastMessageWriter(Writer):
@@ -77,7 +91,7 @@ class FastMessageWriter(Writer):
             counts[channel_id] += 1
             index = indices.get(channel_id)
             if index is None:
-                index = indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+                index = indices[channel_id] = BulkMessageIndex(channel_id=channel_id, records=[])
             index.records.append((log_time, start + offset))
         stats.message_count += len(records)
         chunk.num_messages += len(records)
