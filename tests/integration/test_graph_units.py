@@ -491,3 +491,14 @@ def test_in_process_subscribers_read_the_published_record(tmp_path: Path, domain
         np.testing.assert_array_equal(decoded.position, plain.position)
     finally:
         _teardown(context, built)
+
+
+def test_composed_process_has_a_help_and_refuses_unknown_flags() -> None:
+    from ft_bringup import composed
+
+    help_out = subprocess.run(process_tools.python_module_argv("ft_bringup.composed", "--help"),
+                              capture_output=True, text=True, timeout=60)
+    assert help_out.returncode == 0 and composed.READ_ONLY_RECORDS_FLAG in help_out.stdout
+    bad = subprocess.run(process_tools.python_module_argv("ft_bringup.composed", "--bogus", "--ros-args"),
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == node_common.EXIT_ERROR and "unknown option(s) --bogus" in bad.stderr

@@ -90,3 +90,8 @@ def test_cli_binary_reports_one_line_not_a_traceback(tmp_path):
     proc = subprocess.run([str(ft), "run", str(path), "--quiet"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "colour" in proc.stderr
+
+
+def test_bench_refuses_a_repeat_count_below_one(capsys):
+    assert main(["bench", "--repeat", "0"]) == 2
+    assert "--repeat: expected a count >= 1, got 0" in capsys.readouterr().err

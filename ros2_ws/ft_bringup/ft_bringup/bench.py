@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import resource
+import statistics
 import sys
 import tempfile
 import time
@@ -135,6 +136,8 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
                         choices=["separate", "composed", "composed-dds", "bare", "direct"],
                         help="leave one measurement out (repeatable)")
     parser.add_argument("--out", default=None, help="keep the runs' outputs here (default: a temp dir)")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="time every measurement N times; ratios and verdicts use the medians (default 1)")
 
 
 @dataclass
@@ -181,35 +184,46 @@ def run_bench(args: argparse.Namespace) -> int:
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"ft bench: {args.scenario}, {steps} steps of {dt * 1e3:g} ms with recording, {n} joints; "
           f"{os.cpu_count()} CPUs, load average before: {load}", flush=True)
-    results: dict[str, float] = {}
+    if args.repeat < 1:
+        print(f"ft bench: error: --repeat: expected a count >= 1, got {args.repeat}", file=sys.stderr)
+        return 2
+    runs: dict[str, list[float]] = {}
     code = 0
     with tempfile.TemporaryDirectory(prefix="ft_bench_") as tmp:
         root = Path(args.out) if args.out else Path(tmp)
-        for mode in ("separate", "composed", "composed-dds"):
-            if mode in args.skip:
-                continue
-            with graph_domain(args.domain_id) as dom:
-                rc, m = _graph_run(scenario, root / mode, dom, mode.removesuffix("-dds"),
-                                   intra_process=not mode.endswith("-dds"))
-            if rc != 0:
-                print(f"  graph {mode}: FAILED (exit {rc})", flush=True)
-                code = 1
-                continue
-            results[mode] = m.wall_s
-            print(f"  graph {mode:12s}: {m.wall_s:7.3f} s for {m.steps} steps ({m.steps / m.wall_s:6.0f} steps/s, "
-                  f"{m.wall_s / m.steps * 1e3:.3f} ms/step); with start-up {m.total_s:.1f} s, "
-                  f"CPU of all processes {m.cpu_s:.1f} s", flush=True)
-        if "bare" not in args.skip:
-            with graph_domain(args.domain_id) as dom:
-                results["bare"] = bare_round_trips(steps, domain_id=dom, n_joints=n)
-            bare = results["bare"]
-            print(f"  bare round trips: {bare:7.3f} s for {steps} ({steps / bare:6.0f}/s, "
-                  f"{bare / steps * 1e3:.3f} ms each): JointState -> Float64MultiArray, two processes",
-                  flush=True)
-        if "direct" not in args.skip:
-            direct = run_direct(scenario, root / "direct")
-            results["direct"] = direct
-            print(f"  direct runner (reference, one loop, same recording): {direct:7.3f} s", flush=True)
+        for i in range(args.repeat):
+            tag = f" (run {i + 1}/{args.repeat})" if args.repeat > 1 else ""
+            run_dir = root / f"run{i + 1}" if args.repeat > 1 else root
+            for mode in ("separate", "composed", "composed-dds"):
+                if mode in args.skip:
+                    continue
+                with graph_domain(args.domain_id) as dom:
+                    rc, m = _graph_run(scenario, run_dir / mode, dom, mode.removesuffix("-dds"),
+                                       intra_process=not mode.endswith("-dds"))
+                if rc != 0:
+                    print(f"  graph {mode}: FAILED (exit {rc}){tag}", flush=True)
+                    code = 1
+                    continue
+                runs.setdefault(mode, []).append(m.wall_s)
+                print(f"  graph {mode:12s}: {m.wall_s:7.3f} s for {m.steps} steps ({m.steps / m.wall_s:6.0f} steps/s, "
+                      f"{m.wall_s / m.steps * 1e3:.3f} ms/step); with start-up {m.total_s:.1f} s, "
+                      f"CPU of all processes {m.cpu_s:.1f} s{tag}", flush=True)
+            if "bare" not in args.skip:
+                with graph_domain(args.domain_id) as dom:
+                    bare = bare_round_trips(steps, domain_id=dom, n_joints=n)
+                runs.setdefault("bare", []).append(bare)
+                print(f"  bare round trips: {bare:7.3f} s for {steps} ({steps / bare:6.0f}/s, "
+                      f"{bare / steps * 1e3:.3f} ms each): JointState -> Float64MultiArray, two processes{tag}",
+                      flush=True)
+            if "direct" not in args.skip:
+                direct = run_direct(scenario, run_dir / "direct")
+                runs.setdefault("direct", []).append(direct)
+                print(f"  direct runner (reference, one loop, same recording): {direct:7.3f} s{tag}", flush=True)
+    results = {mode: statistics.median(walls) for mode, walls in runs.items()}
+    if args.repeat > 1:
+        for mode, walls in runs.items():
+            print(f"  {mode:12s}: median {results[mode]:.3f} s of {len(walls)} "
+                  f"({', '.join(f'{w:.3f}' for w in walls)})", flush=True)
     _print_verdicts(results)
     return code
 

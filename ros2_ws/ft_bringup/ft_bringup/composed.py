@@ -4,11 +4,13 @@ container holds components, with intra-process communication as rclcpp offers it
 ``python -m ft_bringup.composed --ros-args --params-file FILE`` (FILE holds one section per node, as
 ``graph_runner`` writes it). The contract topics published and subscribed in the process go through
 one ``ft_msgs_py.local_bus.LocalBus``: the same serialized bytes reach the same callbacks without
-crossing DDS, and DDS gets a copy whenever an outside node subscribes, so outside nodes still see
-every topic. ``/clock`` on the bus drives the nodes' clocks. With ``--no-intra-process`` (before
-``--ros-args``) every message goes over DDS instead, the nodes sharing one ``/clock`` subscription
-(``share_clock``). The process ends when the simulator finishes (its exit code), or with 0 on
-SIGINT/SIGTERM; the recorder drains before the file is closed.
+crossing DDS, with the record they were serialized from, which the nodes read instead of decoding;
+DDS gets a copy whenever an outside node subscribes, so outside nodes still see every topic.
+``/clock`` on the bus drives the nodes' one shared clock. Flags (before ``--ros-args``):
+``--no-intra-process``: every message over DDS instead, the nodes sharing one ``/clock``
+subscription (``share_clock``); ``--read-only-records``: the shared records read-only, so that a
+node changing one raises (a check for changed cores). The process ends when the simulator finishes
+(its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before the file is closed.
 """
 
 from __future__ import annotations
@@ -113,11 +115,27 @@ def share_clock(nodes: Sequence[node_common.GraphNode]) -> int:
     return len(sim_time) - 1
 
 
+USAGE = f"""usage: python -m ft_bringup.composed [{NO_INTRA_PROCESS_FLAG}] [{READ_ONLY_RECORDS_FLAG}] \\
+           --ros-args --params-file FILE
+
+The graph's nodes in one process (FILE: one section per node, as ft run --runner graph writes it
+under OUT/graph/params/all_nodes.yaml; the simulator's graph_nodes says which nodes).
+  {NO_INTRA_PROCESS_FLAG}   every message over DDS (no in-process delivery)
+  {READ_ONLY_RECORDS_FLAG}  the records the nodes share are read-only: a node that changes one raises"""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry of the composed process; the node set is the ``graph_nodes`` parameter of the simulator's
     section (default: all five)."""
     argv = list(sys.argv if argv is None else argv)
     ros_at = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    if {"-h", "--help"} & set(argv[1:ros_at]):
+        print(USAGE)
+        return 0
+    unknown = [a for a in argv[1:ros_at] if a not in (NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG)]
+    if unknown:
+        print(f"ft_bringup.composed: error: unknown option(s) {' '.join(unknown)}\n{USAGE}", file=sys.stderr)
+        return node_common.EXIT_ERROR
     flags = (NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG)
     intra_process = NO_INTRA_PROCESS_FLAG not in argv[:ros_at]
     read_only_records = READ_ONLY_RECORDS_FLAG in argv[:ros_at]
