@@ -67,9 +67,8 @@ class LocalBus:
     def __init__(self, topics: Iterable[str], read_only_records: bool = False) -> None:
         self.topics = frozenset(topics)
         self.read_only_records = read_only_records
-        self._subscribers: dict[str, list[Callback]] = {t: [] for t in self.topics}
+        self._subscribers: dict[str, tuple[Callback, ...]] = {t: () for t in self.topics}  # what a message reaches
         self._publishers: dict[str, list[LocalPublisher]] = {t: [] for t in self.topics}
-        self._callbacks: dict[str, tuple[Callback, ...]] = {t: () for t in self.topics}  # what a message reaches
         self._queue: deque[tuple[tuple[Callback, ...], bytes]] = deque()  # (its callbacks, bytes) per message
         self._wake: Future | None = None
         self._records: dict[str, tuple[bytes, Any]] = {}  # topic -> (bytes, record) of its last message
@@ -93,8 +92,7 @@ class LocalBus:
 
     def subscribe(self, topic: str, callback: Callback) -> LocalSubscription:
         """An in-process subscription: ``callback(cdr_bytes)`` for every message published on ``topic``."""
-        self._subscribers[topic].append(callback)
-        self._callbacks[topic] = tuple(self._subscribers[topic])
+        self._subscribers[topic] += (callback,)
         return LocalSubscription(self, topic)
 
     def subscriber_count(self, topic: str) -> int:
@@ -133,7 +131,7 @@ class LocalBus:
     # --- delivery -----------------------------------------------------------------------------
     def deliver(self, topic: str, data: bytes) -> None:
         """Queue ``data`` for the callbacks subscribed to ``topic`` now."""
-        callbacks = self._callbacks[topic]
+        callbacks = self._subscribers[topic]
         if not callbacks:
             return
         queue = self._queue
@@ -206,7 +204,6 @@ class LocalPublisher:
         self.bus = bus
         self.pub = pub
         self.topic_name = pub.topic_name
-        self._subscribers = bus._subscribers[self.topic_name]  # noqa: SLF001 -- the bus's list, grows in place
         self.outside = 0
         self.refresh_outside()
 
@@ -216,7 +213,7 @@ class LocalPublisher:
     def publish(self, msg: Any, record: Any = None) -> None:
         """Queue ``msg`` (bytes or a ROS message) for the in-process subscribers, with ``record`` (what
         ``msg`` was serialized from, if given) as what they read of it; to DDS if watched outside."""
-        if self._subscribers:
+        if self.bus.subscriber_count(self.topic_name):
             data = msg if isinstance(msg, bytes) else exact_bytes(msg)
             if record is not None:
                 self.bus.keep_record(self.topic_name, data, record)
