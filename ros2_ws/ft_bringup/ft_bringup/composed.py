@@ -30,6 +30,13 @@ NO_INTRA_PROCESS_FLAG = "--no-intra-process"
 #: Command-line flag of the composed process: the records shared in-process are read-only, so a node
 #: that changed one (its own output, or an input) raises (a check for changed cores; slower).
 READ_ONLY_RECORDS_FLAG = "--read-only-records"
+FLAGS = (NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG)
+
+
+def process_flags(intra_process: bool = True, read_only_records: bool = False) -> list[str]:
+    """The command-line flags of the composed process for these options."""
+    return ([] if intra_process else [NO_INTRA_PROCESS_FLAG]) + ([READ_ONLY_RECORDS_FLAG] if read_only_records
+                                                                  else [])
 
 
 def build_nodes(context: Context, graph_nodes: Sequence[str], intra_process: bool = True,
@@ -132,14 +139,13 @@ def main(argv: list[str] | None = None) -> int:
     if {"-h", "--help"} & set(argv[1:ros_at]):
         print(USAGE)
         return 0
-    unknown = [a for a in argv[1:ros_at] if a not in (NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG)]
+    unknown = [a for a in argv[1:ros_at] if a not in FLAGS]
     if unknown:
         print(f"ft_bringup.composed: error: unknown option(s) {' '.join(unknown)}\n{USAGE}", file=sys.stderr)
         return node_common.EXIT_ERROR
-    flags = (NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG)
     intra_process = NO_INTRA_PROCESS_FLAG not in argv[:ros_at]
     read_only_records = READ_ONLY_RECORDS_FLAG in argv[:ros_at]
-    argv = [a for i, a in enumerate(argv) if not (i < ros_at and a in flags)]
+    argv = [a for i, a in enumerate(argv) if not (i < ros_at and a in FLAGS)]
 
     def build(context: Context) -> list[node_common.GraphNode]:
         names = _graph_nodes_from_args(argv)

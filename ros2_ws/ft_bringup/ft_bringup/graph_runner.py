@@ -22,7 +22,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -186,15 +186,11 @@ class Monitor:
         self.context.try_shutdown()
 
 
-def _children(processes: str, graph_nodes: list[str], params: dict[str, Path], intra_process: bool = True,
-              read_only_records: bool = False) -> list[tuple[str, list[str]]]:
+def _children(processes: str, graph_nodes: list[str], params: dict[str, Path],
+              composed_flags: Sequence[str] = ()) -> list[tuple[str, list[str]]]:
     if processes == "composed":
-        from ft_bringup.composed import NO_INTRA_PROCESS_FLAG, READ_ONLY_RECORDS_FLAG
-
-        flags = ([] if intra_process else [NO_INTRA_PROCESS_FLAG]) + ([READ_ONLY_RECORDS_FLAG] if read_only_records
-                                                                       else [])
         return [(COMPOSED_NAME, process_tools.python_module_argv(
-            "ft_bringup.composed", *flags, "--ros-args", "--params-file", str(params["all"])))]
+            "ft_bringup.composed", *composed_flags, "--ros-args", "--params-file", str(params["all"])))]
     order = [T.RECORDER_NODE, T.CONTROLLER_NODE, T.SUPERVISOR_NODE, T.PLANNER_NODE, T.SIMULATOR_NODE]
     return [(n, [*node_command(n), "--ros-args", "--params-file", str(params[n])]) for n in order if n in graph_nodes]
 
@@ -261,8 +257,11 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
     with graph_domain(domain_id) as dom:
         print(f"{label}: {scenario.get('name') or 'scenario'}: {num_steps} steps, domain {dom}, "
               f"output {out}", file=sys.stderr, flush=True)
+        from ft_bringup.composed import process_flags
+
         code, sim_rc, wall = _run_children(processes, graph_nodes, params, dom, graph_dir, dt, num_steps,
-                                           label, echo, stop, on_started, intra_process, read_only_records)
+                                           label, echo, stop, on_started,
+                                           process_flags(intra_process, read_only_records))
     if record and mcap_path.exists():
         code = _check_log(mcap_path, num_steps, sim_rc, code)
     timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
@@ -284,8 +283,8 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
 def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path], dom: int, graph_dir: Path,
                   dt: float, num_steps: int, label: str, echo: Any,
                   stop: node_common.StopRequest | None,
-                  on_started: Callable[[process_tools.ProcessGroup], None] | None, intra_process: bool = True,
-                  read_only_records: bool = False) -> tuple[int, int | None, float]:
+                  on_started: Callable[[process_tools.ProcessGroup], None] | None,
+                  composed_flags: Sequence[str] = ()) -> tuple[int, int | None, float]:
     """Start, watch and stop the children; returns (code, simulator exit code, wall time [s])."""
     env = process_tools.graph_env(dom)
     own_stop = stop is None
@@ -299,7 +298,7 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     main_name = COMPOSED_NAME if processes == "composed" else T.SIMULATOR_NODE
     try:
         monitor = Monitor(dom, dt, num_steps, label)  # first, so that discovery finds it early
-        for name, argv in _children(processes, graph_nodes, params, intra_process, read_only_records):
+        for name, argv in _children(processes, graph_nodes, params, composed_flags):
             group.start(name, argv)
         main = group.procs[main_name]
         if on_started is not None:
