@@ -8,7 +8,7 @@ PKG_SOURCES := $(shell find $(PACKAGES) -name setup.py -o -name package.xml 2>/d
 OUT ?= runs/paper
 PYTEST_ARGS ?=
 
-.PHONY: demo test lint bench clean venv
+.PHONY: demo test test-fast lint bench clean venv
 
 venv: $(VENV)/.installed
 
@@ -23,6 +23,9 @@ demo: venv
 
 test: venv
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+test-fast: venv
+	$(BIN)/python -m pytest -m "not graph" $(PYTEST_ARGS)
 
 lint: venv
 	$(BIN)/ruff check .

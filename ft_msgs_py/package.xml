@@ -3,7 +3,7 @@
 <package format="3">
   <name>ft_msgs_py</name>
   <version>0.1.0</version>
-  <description>The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage and event codes, message <-> numpy conversions.</description>
+  <description>The graph contract: topic names, QoS profiles, labelled Float64MultiArray layouts, stage and event codes, message &lt;-&gt; numpy conversions.</description>
   <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +13,9 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosidl_parser</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -22,6 +22,8 @@ from ft_bringup.bag import bag_info
 from ft_msgs_py import node_common
 from ft_msgs_py import topics as T
 
+pytestmark = pytest.mark.graph
+
 STARTED_BYTES = 64 * 1024
 #: From the stop request to the runner's return, on a loaded 2-core machine (the graph answers a
 #: signal within a 10 ms slice; the recorder drains 0.3 s; start-up is not counted).

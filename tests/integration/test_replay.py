@@ -110,6 +110,7 @@ def play_once(domain_id: int, log: Path, *args: str) -> tuple[Receiver, int, str
     return rx, code, proc.output()
 
 
+@pytest.mark.graph
 def test_replay_republishes_the_logged_bytes(domain_id: int, log_path: Path) -> None:
     rx, code, output = play_once(domain_id, log_path)
     assert code == 0, output
@@ -125,6 +126,7 @@ def test_replay_republishes_the_logged_bytes(domain_id: int, log_path: Path) -> 
     assert 0 < rx.sim_ns_at_close <= 500_000_000 and rx.sim_ns_at_close % 1_000_000 == 0
 
 
+@pytest.mark.graph
 def test_rate_scales_the_recorded_timing(domain_id: int, log_path: Path) -> None:
     rx, code, output = play_once(domain_id, log_path, "--rate", "2")
     assert code == 0, output
@@ -133,6 +135,7 @@ def test_rate_scales_the_recorded_timing(domain_id: int, log_path: Path) -> None
     assert 0.2 <= spread <= 3.0, f"0.5 s of log at rate 2 arrived over {spread:.3f} s wall"
 
 
+@pytest.mark.graph
 def test_generated_clock_and_topic_filter(domain_id: int, log_path: Path) -> None:
     """``--clock generated`` stamps each log time: the same /clock values the simulator published."""
     rx, code, output = play_once(domain_id, log_path, "--clock", "generated", "--topics", T.JOINT_STATES)
@@ -143,6 +146,7 @@ def test_generated_clock_and_topic_filter(domain_id: int, log_path: Path) -> Non
     assert "1002 msgs" in output  # 501 joint states + 501 generated clocks, nothing else
 
 
+@pytest.mark.graph
 def test_loop_repeats_until_sigint(domain_id: int, log_path: Path) -> None:
     js = logged(log_path, T.JOINT_STATES)
     rx = Receiver(domain_id)
