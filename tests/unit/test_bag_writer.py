@@ -212,7 +212,10 @@ def test_schema_channel_and_rosbag2_metadata_layout(bag: Path) -> None:
         assert tm['type_description_hash'].startswith('RIHS01_')
         assert tm['offered_qos_profiles'][0]['history'] == 'keep_last'
     assert meta['relative_file_paths'] == ['run.mcap'] and meta['files'][0]['message_count'] == n
+    # compression inside the MCAP chunks (zstd by default), as rosbag2's MCAP presets do it
     assert meta['compression_format'] == '' and meta['compression_mode'] == ''
+    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {'zstd'}
+    assert all(c.compressed_size < c.uncompressed_size for c in summary.chunk_indexes)
     assert meta['custom_data'] == {'scenario': 'unit', 'seed': '7'}
     assert metadata['ft_bringup'] == {'scenario': 'unit', 'seed': '7'}
 
@@ -290,6 +293,8 @@ def test_bad_input_is_rejected(tmp_path: Path) -> None:
         w.write('/a', serialize(String()), 0)
     with pytest.raises(ValueError, match='metadata_extra'):
         BagWriter(tmp_path / 'y.mcap', metadata_extra={1: 'x'})
+    with pytest.raises(ValueError, match='compression'):
+        BagWriter(tmp_path / 'z.mcap', compression='gzip')
 
 
 def test_qos_normalization() -> None:

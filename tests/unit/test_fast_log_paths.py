@@ -26,25 +26,32 @@ from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_msgs_py.wire import WireEncoder, decode_joint_state
 
 
-def _write_file(writer_cls: type, rng: np.random.Generator, chunk_size: int) -> bytes:
+def _write_file(writer_cls: type, rng: np.random.Generator, chunk_size: int,
+                compression: CompressionType = CompressionType.NONE) -> bytes:
     out = io.BytesIO()
-    w = writer_cls(out, chunk_size=chunk_size, compression=CompressionType.NONE)
+    w = writer_cls(out, chunk_size=chunk_size, compression=compression)
     w.start(profile="ros2", library="test")
     schema = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
     channels = [w.register_channel(f"/t{i}", "cdr", schema, {}) for i in range(3)]
     t = 1_000
     for k in range(3000):
         t += int(rng.integers(-5, 50))  # also out of order, as a recorder may see
-        w.add_message(channels[k % 3], max(t, 0), rng.bytes(int(rng.integers(0, 300))), t + 7, sequence=k)
+        # half random bytes, half repetitive (something for the compressors to shrink)
+        data = rng.bytes(int(rng.integers(0, 150))) + bytes(int(rng.integers(0, 150)))
+        w.add_message(channels[k % 3], max(t, 0), data, t + 7, sequence=k)
     w.finish()
     return out.getvalue()
 
 
+@pytest.mark.parametrize("compression", [CompressionType.NONE, CompressionType.ZSTD, CompressionType.LZ4])
 @pytest.mark.parametrize("chunk_size", [512, 256 * 1024])
-def test_fast_message_writer_writes_the_librarys_bytes(chunk_size: int) -> None:
-    ours = _write_file(FastMessageWriter, np.random.default_rng(3), chunk_size)
-    theirs = _write_file(Writer, np.random.default_rng(3), chunk_size)
-    assert len(ours) > 3000 * 22
+def test_fast_message_writer_writes_the_librarys_bytes(chunk_size: int, compression: CompressionType) -> None:
+    ours = _write_file(FastMessageWriter, np.random.default_rng(3), chunk_size, compression)
+    theirs = _write_file(Writer, np.random.default_rng(3), chunk_size, compression)
+    if compression == CompressionType.NONE:
+        assert len(ours) > 3000 * 22
+    else:  # the chunks really are compressed (smaller than the same file without compression)
+        assert len(ours) < 0.8 * len(_write_file(Writer, np.random.default_rng(3), chunk_size))
     assert ours == theirs
 
 

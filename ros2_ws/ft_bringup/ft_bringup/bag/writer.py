@@ -13,6 +13,11 @@ Crash safety: chunks are small (``chunk_size``) and, at most every ``sync_period
 flushed and ``os.fsync``-ed. A SIGKILL then loses at most the messages written since the last sync; the
 file without footer is still readable by ``read_messages`` and repairable with ``ft recover``.
 If writes stop, nothing is synced until the next write, ``sync()`` or ``close()``.
+
+Compression: each chunk is compressed (``compression``: ``zstd`` by default, ``lz4`` or ``none``), as
+rosbag2's MCAP storage does with its ``zstd_fast``/``zstd_small`` presets: compression inside the MCAP
+chunks, so the bag metadata's ``compression_format`` stays empty and every MCAP reader opens the file.
+A killed writer loses its open chunk either way; closed chunks stay readable.
 """
 
 from __future__ import annotations
@@ -42,6 +47,9 @@ SYNC_CHECK_EVERY = 32
 ROS_DISTRO = 'jazzy'
 METADATA_VERSION = 9
 EXTRA_METADATA_NAME = 'ft_bringup'
+#: Chunk compressions (``BagWriter(compression=...)``) and the default (docs/DECISIONS.md).
+COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
+DEFAULT_COMPRESSION = 'zstd'
 
 
 @dataclass
@@ -168,7 +176,9 @@ class BagWriter:
 
     def __init__(self, path: str | os.PathLike, topics: list[TopicSpec] | None = None, *,
                  chunk_size: int = 256 * 1024, sync_period_s: float = 1.0,
-                 metadata_extra: dict | None = None) -> None:
+                 metadata_extra: dict | None = None, compression: str = DEFAULT_COMPRESSION) -> None:
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'compression: expected one of {", ".join(COMPRESSIONS)}, got {compression!r}')
         if not isinstance(chunk_size, int) or chunk_size <= 0:
             raise ValueError(f'chunk_size: expected a positive int (bytes), got {chunk_size!r}')
         if not isinstance(sync_period_s, int | float) or not sync_period_s > 0:
@@ -176,8 +186,9 @@ class BagWriter:
         self.path = Path(path)
         self._custom_data = _custom_data(metadata_extra)
         self._sync_period_s = float(sync_period_s)
+        self.compression = compression
         self._fh = open(self.path, 'wb')  # closed in close()
-        self._writer = McapWriter(self._fh, chunk_size=chunk_size, compression=CompressionType.NONE)
+        self._writer = McapWriter(self._fh, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
         self._writer.start(profile='ros2', library=f'ft_bringup.bag (python mcap {mcap.__version__})')
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
