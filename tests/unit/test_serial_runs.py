@@ -121,3 +121,28 @@ def test_figures_of_fig5_are_drawn(gain1_fast, tmp_path):
     for letter in "abcdefg":
         assert any(n.startswith(f"fig5{letter}_") for n in names), names
     assert all((tmp_path / "figures" / n).stat().st_size > 10_000 for n in names)
+
+
+def test_ten_second_log_is_compact_and_opens_in_rosbags(gain1):
+    """The 10 s run's log: zstd chunks, <= 5 MB, and rosbags reads as many messages per topic as our reader."""
+    from collections import Counter  # noqa: PLC0415
+
+    import mcap.reader  # noqa: PLC0415
+    from rosbags.highlevel import AnyReader  # noqa: PLC0415
+
+    from ft_bringup.bag.reader import read_messages  # noqa: PLC0415
+
+    log = gain1 / "run.mcap"
+    assert log.stat().st_size <= 5_000_000
+    with open(log, "rb") as f:
+        chunks = mcap.reader.make_reader(f).get_summary().chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {"zstd"}
+    ours = Counter(m.topic for m in read_messages(log))
+    with AnyReader([log]) as reader:
+        theirs = Counter(conn.topic for conn, _, _ in reader.messages())
+        js = next(c for c in reader.connections if c.topic == "/joint_states")
+        last = None
+        for conn, _, raw in reader.messages(connections=[js]):
+            last = reader.deserialize(raw, conn.msgtype)
+    assert theirs == ours and ours["/joint_states"] == len(load_run(log).time_s) > 10_000
+    assert np.allclose(last.position, load_run(log).position[-1], rtol=0, atol=0)
