@@ -4,7 +4,8 @@ Step k: with sample k (``/joint_states``), desired k (``/ft/desired_state``, sen
 step k-1; desired 0 before step 0) and mode k-1 (``/ft/supervisor/mode``; mode -1 is the supervisor's
 initial mode, known from the scenario) it publishes ``/effort_controller/commands`` k: a plain
 Float64MultiArray of n torques [N m] in joint order, as ros2_control's JointGroupEffortController takes
-it. Inputs may arrive in any order; they are joined by step.
+it, with the step in its layout's label (``ft_msgs_py.foreign``). Inputs may arrive in any order;
+they are joined by step.
 
 Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
 """
@@ -34,6 +35,7 @@ class ControllerNode(LockstepNode):
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
         self.modes.put(-1, initial_mode(self.scenario))
         self.pub_command = self.contract_publisher(T.COMMANDS)
+        self.pub_events = self.contract_publisher(T.EVENTS)  # FOREIGN_MESSAGE (ft_msgs_py.foreign)
         self.subscribe_samples(self.samples)
         self.subscribe_stepped(T.DESIRED_STATE, self.desired, convert.msg_to_desired)
         self.subscribe_stepped(T.SUPERVISOR_MODE, self.modes, convert.msg_to_mode)
@@ -42,7 +44,7 @@ class ControllerNode(LockstepNode):
         k = self.next_step
         while self.samples.has(k) and self.desired.has(k) and self.modes.has(k - 1):
             tau = self.core.compute(self.samples.pop(k), self.desired.pop(k), self.modes.pop(k - 1))
-            self.publish_record(self.pub_command, self.wire.command(tau), tau)
+            self.publish_record(self.pub_command, self.wire.command(tau, k), tau)
             k = self.next_step = k + 1
 
 

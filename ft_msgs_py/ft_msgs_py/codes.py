@@ -44,6 +44,7 @@ class Event(IntEnum):
     INVALID_COMMAND = 10
     SAFE_STOP = 11
     RUN_END = 12  # the last step was answered: which runner, and the lockstep loop's wall time
+    FOREIGN_MESSAGE = 40  # a message not from the graph's own node was rejected (ft_msgs_py.foreign)
 
 
 class Strategy(IntEnum):

@@ -140,12 +140,21 @@ def msg_to_truth(msg: Float64MultiArray, n: int) -> FaultTruth:
 
 
 # --- /effort_controller/commands --------------------------------------------------------------
-def command_to_msg(tau: np.ndarray) -> Float64MultiArray:
-    """Plain data in joint order, as ros2_control's JointGroupEffortController takes it (no layout).
+def command_to_msg(tau: np.ndarray, step: int | None = None) -> Float64MultiArray:
+    """Plain data in joint order, as ros2_control's JointGroupEffortController takes it; with ``step``
+    one layout dimension (label ``step=NNNNNNNNNN``, size = stride = n: ``ft_msgs_py.foreign``), the
+    graph's own stamp; without, no layout (what an outside publisher sends).
 
     Reused, see the module docstring."""
     msg = _template("command", Float64MultiArray)
     msg.data = np.asarray(tau, dtype=float).tolist()
+    if step is None:
+        msg.layout.dim = []
+    else:
+        from ft_msgs_py.foreign import step_label  # noqa: PLC0415
+
+        n = len(msg.data)
+        msg.layout.dim = [MultiArrayDimension(label=step_label(step), size=n, stride=n)]
     return msg
 
 

@@ -10,7 +10,8 @@ Step k (t_k = k dt):
    command k under mode k-1 and publishes step k+1.
 Mode -1 is the supervisor's initial mode, known to every node from the scenario (``initial_mode``);
 command -1 is zero. Messages with a step (JointState stamps, mode, desired, truth) are matched by step;
-commands carry none (ros2_control's plain Float64MultiArray), so the i-th command received is command i.
+commands carry theirs in their layout's label (``ft_msgs_py.foreign``); a message of a step the
+lockstep cannot send now, or a second one for a step, is foreign: rejected, counted and reported.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from ft_msgs_py import local_bus, node_common
+from ft_msgs_py import foreign, local_bus, node_common
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
@@ -50,10 +51,10 @@ CONTRACT: dict[str, Endpoints] = {
         (T.CLOCK, T.JOINT_STATES, T.FAULT_TRUTH, T.EE_POSE, T.EVENTS, T.DIAGNOSTICS),
         (T.COMMANDS, T.SUPERVISOR_MODE, T.DESIRED_STATE),
     ),
-    T.CONTROLLER_NODE: Endpoints((T.COMMANDS,), (T.JOINT_STATES, T.DESIRED_STATE, T.SUPERVISOR_MODE)),
+    T.CONTROLLER_NODE: Endpoints((T.COMMANDS, T.EVENTS), (T.JOINT_STATES, T.DESIRED_STATE, T.SUPERVISOR_MODE)),
     T.SUPERVISOR_NODE: Endpoints((T.SUPERVISOR_MODE, T.DIAGNOSTICS, T.EVENTS),
                                  (T.JOINT_STATES, T.FAULT_TRUTH, T.COMMANDS)),
-    T.PLANNER_NODE: Endpoints((T.DESIRED_STATE,), (T.JOINT_STATES, T.SUPERVISOR_MODE)),
+    T.PLANNER_NODE: Endpoints((T.DESIRED_STATE, T.EVENTS), (T.JOINT_STATES, T.SUPERVISOR_MODE)),
     T.RECORDER_NODE: Endpoints((), tuple(t.name for t in T.TOPICS)),
 }
 
@@ -252,6 +253,7 @@ class LockstepNode(node_common.GraphNode):
         self.readiness = node_common.Readiness(self)
         self.next_step = 0
         self.wire = WireEncoder(self.joint_names, self.dt_s)  # the per-step messages as CDR bytes
+        self.foreign = foreign.ForeignGuard(self)  # rejected messages (ft_msgs_py.foreign)
 
     def contract_publisher(self, topic: str):  # noqa: ANN201
         """A publisher of a contract topic; readiness waits for its subscribers in the graph plus
@@ -280,14 +282,6 @@ class LockstepNode(node_common.GraphNode):
         ``record`` itself (``local_bus.publish``), DDS subscribers the bytes. Nobody may change it."""
         local_bus.publish(pub, data, record)
 
-    def array_message(self, cdr: bytes, topic: str) -> ArrayMessage | None:
-        """A raw Float64MultiArray as ``ArrayMessage`` for ``convert``; None (logged) if malformed."""
-        try:
-            return ArrayMessage(float64_multiarray_data(cdr))
-        except ValueError as exc:
-            self.get_logger().error(f"{topic}: dropped a message: {exc}", throttle_duration_sec=1.0)
-            return None
-
     # --- inputs joined by step: every node's subscriptions go through these ---------------------
     def advance(self) -> None:
         """Compute and publish every step whose inputs are all in (each node's own)."""
@@ -303,10 +297,22 @@ class LockstepNode(node_common.GraphNode):
         """``record`` decoded from ``cdr``: on a bus, shared with the process's other subscribers."""
         return record if self.bus is None else self.bus.keep_record(topic, cdr, record)
 
+    def accept(self, topic: str, step: int, put: Callable[[int, Any], bool], value: Any) -> bool:
+        """Keep ``value`` of ``step`` if the lockstep can send that step now and none is held or
+        consumed; otherwise it is a foreign message: counted and reported, never applied
+        (``ft_msgs_py.foreign``)."""
+        if not foreign.in_window(step, self.next_step):
+            self.foreign.reject(topic, f"step {step} while at step {self.next_step}")
+            return False
+        if not put(step, value):
+            self.foreign.reject(topic, f"a second message for step {step}")
+            return False
+        return True
+
     def subscribe_samples(self, buffer: StepBuffer) -> None:
         """``/joint_states`` (raw CDR, ``wire.decode_joint_state``) into ``buffer`` by step, then ``advance()``."""
         topic = T.JOINT_STATES
-        record_of, put, advance = self._record_of(), buffer.put, self.advance
+        record_of, put, advance, accept = self._record_of(), buffer.put, self.advance, self.accept
 
         def on_cdr(cdr: bytes) -> None:
             sample = record_of(topic, cdr)
@@ -314,19 +320,17 @@ class LockstepNode(node_common.GraphNode):
                 try:
                     sample = self._keep_record(topic, cdr, decode_joint_state(cdr, self.dt_s))
                 except ValueError as exc:
-                    self.get_logger().error(f"{T.JOINT_STATES}: dropped a message: {exc}",
-                                            throttle_duration_sec=1.0)
+                    self.foreign.reject(topic, f"malformed: {exc}")
                     return
-            if not put(sample.step, sample):
-                self.ignore(topic, sample.step)
-            advance()
+            if accept(topic, sample.step, put, sample):
+                advance()
 
         self.contract_subscription(T.JOINT_STATES, on_cdr, raw=True)
 
     def subscribe_stepped(self, topic: str, buffer: StepBuffer, decode: Any, min_step: int = -1) -> None:
         """A labelled Float64MultiArray topic (mode, desired state, fault truth; raw CDR) into ``buffer``
         by the step it carries, decoded by ``decode(msg, n)``; steps below ``min_step`` are not kept."""
-        record_of, put, advance = self._record_of(), buffer.put, self.advance
+        record_of, put, advance, accept = self._record_of(), buffer.put, self.advance, self.accept
 
         def on_cdr(cdr: bytes) -> None:
             item = record_of(topic, cdr)
@@ -334,36 +338,57 @@ class LockstepNode(node_common.GraphNode):
                 msg = self.array_message(cdr, topic)
                 if msg is None:
                     return
-                item = self._keep_record(topic, cdr, decode(msg, self.n))
-            if item.step >= min_step and not put(item.step, item):
-                self.ignore(topic, item.step)
-            advance()
+                try:
+                    item = self._keep_record(topic, cdr, decode(msg, self.n))
+                except ValueError as exc:
+                    self.foreign.reject(topic, f"malformed: {exc}")
+                    return
+            if item.step < min_step:
+                return
+            if accept(topic, item.step, put, item):
+                advance()
 
         self.contract_subscription(topic, on_cdr, raw=True)
 
-    def subscribe_commands(self, buffer: CountedBuffer) -> None:
-        """``/effort_controller/commands`` in arrival order (they carry no step: the i-th is step i). A
-        malformed command still counts, as NaNs, which the simulator core's guard turns into a safe stop."""
+    def subscribe_commands(self, buffer: StepBuffer) -> None:
+        """``/effort_controller/commands`` into ``buffer`` by the step in their layout's label
+        (``ft_msgs_py.foreign``). A command of the graph's controller with a wrong length still counts,
+        as NaNs, which the simulator core's guard turns into a safe stop; one without a step is foreign."""
         from ft_msgs_py import convert
 
         topic = T.COMMANDS
-        record_of = self._record_of()
+        record_of, put, accept = self._record_of(), buffer.put, self.accept
 
         def on_cdr(cdr: bytes) -> None:
+            step = foreign.command_step(cdr)
+            if step is None:
+                self.foreign.reject(topic, "no step in its layout (not the graph's controller)")
+                return
             command = record_of(topic, cdr)
             if command is None:
                 msg = self.array_message(cdr, topic)
                 command = np.full(self.n, np.nan) if msg is None else self._keep_record(
                     topic, cdr, convert.msg_to_command(msg, self.n))
-            buffer.put(command)
-            self.advance()
+            if accept(topic, step, put, command):
+                self.advance()
 
         self.contract_subscription(T.COMMANDS, on_cdr, raw=True)
 
-    def ignore(self, what: str, step: int) -> None:
-        """A message for a step already consumed (a duplicate, or an outside publisher)."""
-        self.get_logger().warning(f"ignored {what} for step {step} (now at step {self.next_step})",
-                                  throttle_duration_sec=1.0)
+    def array_message(self, cdr: bytes, topic: str) -> ArrayMessage | None:
+        """A raw Float64MultiArray as ``ArrayMessage`` for ``convert``; None (counted as foreign) if malformed."""
+        try:
+            return ArrayMessage(float64_multiarray_data(cdr))
+        except ValueError as exc:
+            self.foreign.reject(topic, f"malformed: {exc}")
+            return None
 
     def tick(self) -> None:
         self.readiness.poll()
+        if self.foreign.counts:
+            self.foreign.tick()
+
+    def flush_publishers(self, timeout_s: float = 1.0) -> None:
+        """The last FOREIGN_MESSAGE counts first, then wait for the acknowledgements."""
+        if self.foreign.counts:
+            self.foreign.tick(final=True)
+        super().flush_publishers(timeout_s)

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ft_msgs_py import convert
+from ft_msgs_py import convert, foreign
 from ft_msgs_py import topics as T
 from ft_msgs_py.fixed_shape import FixedShapeSerializer
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
@@ -66,17 +66,21 @@ class WireEncoder:
         """Compare the next message of every topic with rclpy's, whatever ``check_every`` says."""
         self._force = set(SLOTS)
 
-    def _encode(self, topic: str, build: Callable[[], Any], *values: Any) -> bytes:
+    def _encode(self, topic: str, build: Callable[[], Any], *values: Any,
+                post: Callable[[bytes], bytes] | None = None) -> bytes:
+        """The template of ``topic`` filled with ``values``; ``post`` edits the bytes (before the check)."""
         count = self._count[topic]
         self._count[topic] = count + 1
         fixed = self._fixed.get(topic)
         if fixed is not None and count % self.check_every and topic not in self._force:
-            return fixed.serialize(*values)
+            return fixed.serialize(*values) if post is None else post(fixed.serialize(*values))
         self._force.discard(topic)
         msg = build()
         if fixed is None:
             fixed = self._fixed[topic] = FixedShapeSerializer(msg, SLOTS[topic])
         data = fixed.serialize(*values)
+        if post is not None:
+            data = post(data)
         fixed.check(msg, data)
         self.checked += 1
         return data
@@ -99,9 +103,11 @@ class WireEncoder:
         return self._encode(T.EE_POSE, lambda: convert.ee_pose_msg(pose, time_ns),
                             *divmod(int(time_ns), 1_000_000_000), *convert.ee_pose_values(pose))
 
-    def command(self, tau: np.ndarray) -> bytes:
-        """/effort_controller/commands: torques [N m] in joint order."""
-        return self._encode(T.COMMANDS, lambda: convert.command_to_msg(tau), tau)
+    def command(self, tau: np.ndarray, step: int) -> bytes:
+        """/effort_controller/commands of ``step``: torques [N m] in joint order, the step in the
+        layout's label (``ft_msgs_py.foreign``)."""
+        return self._encode(T.COMMANDS, lambda: convert.command_to_msg(tau, step), tau,
+                            post=lambda data: foreign.patch_command_step(data, step))
 
     def mode(self, mode: SupervisorOutput) -> bytes:
         return self._encode(T.SUPERVISOR_MODE, lambda: convert.mode_to_msg(mode), mode.to_list())

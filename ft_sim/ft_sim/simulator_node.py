@@ -34,7 +34,7 @@ from rclpy.context import Context
 from ft_msgs_py import convert, node_common
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Event, Stage
-from ft_msgs_py.lockstep import CountedBuffer, LockstepNode, StepBuffer, StepTiming, initial_mode
+from ft_msgs_py.lockstep import LockstepNode, StepBuffer, StepTiming, initial_mode
 from ft_sim.simulator_core import build_simulator_core
 
 
@@ -61,7 +61,7 @@ class SimulatorNode(LockstepNode):
         self.pub_ee = self.contract_publisher(T.EE_POSE)
         self.pub_events = self.contract_publisher(T.EVENTS)
         self.pub_diag = self.contract_publisher(T.DIAGNOSTICS)
-        self.commands: CountedBuffer = CountedBuffer(T.COMMANDS)
+        self.commands: StepBuffer = StepBuffer(T.COMMANDS)
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
         self.desired: StepBuffer = StepBuffer(T.DESIRED_STATE)
         self.subscribe_commands(self.commands)

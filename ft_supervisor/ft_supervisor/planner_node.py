@@ -33,6 +33,7 @@ class PlannerNode(LockstepNode):
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
         self.modes.put(-1, initial_mode(self.scenario))
         self.pub_desired = self.contract_publisher(T.DESIRED_STATE)
+        self.pub_events = self.contract_publisher(T.EVENTS)  # FOREIGN_MESSAGE (ft_msgs_py.foreign)
         self.subscribe_samples(self.samples)
         self.subscribe_stepped(T.SUPERVISOR_MODE, self.modes, convert.msg_to_mode)
 

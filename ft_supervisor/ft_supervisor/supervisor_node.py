@@ -23,7 +23,7 @@ from rclpy.context import Context
 
 from ft_msgs_py import convert, node_common
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import CountedBuffer, LockstepNode, StepBuffer
+from ft_msgs_py.lockstep import LockstepNode, StepBuffer
 from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
 
 
@@ -36,7 +36,7 @@ class SupervisorNode(LockstepNode):
         self.dt_ns = convert.step_time_ns(1, self.dt_s)
         self.samples: StepBuffer = StepBuffer(T.JOINT_STATES)
         self.truths: StepBuffer = StepBuffer(T.FAULT_TRUTH)
-        self.commands: CountedBuffer = CountedBuffer(T.COMMANDS)
+        self.commands: StepBuffer = StepBuffer(T.COMMANDS)
         self.pub_mode = self.contract_publisher(T.SUPERVISOR_MODE)
         self.pub_diag = self.contract_publisher(T.DIAGNOSTICS)
         self.pub_events = self.contract_publisher(T.EVENTS)

@@ -17,7 +17,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ft_bringup.bag import serialize
 from ft_bringup.bag.fast_mcap import FastMessageWriter
-from ft_msgs_py import convert
+from ft_msgs_py import convert, foreign
 from ft_msgs_py.cdr_size import padding
 from ft_msgs_py.codes import Stage, Strategy
 from ft_msgs_py.fixed_shape import FixedShapeSerializer
@@ -123,13 +123,14 @@ def test_wire_encoder_checks_every_topic_against_rclpy() -> None:
         t_ns = step * 1_000_000
         js = wire.joint_states(sample)
         for data in (wire.clock(t_ns), js, wire.fault_truth(truth), wire.ee_pose(rng.normal(size=3), t_ns),
-                     wire.command(rng.normal(size=n)), wire.mode(mode), wire.desired(desired)):
+                     wire.command(rng.normal(size=n), step), wire.mode(mode), wire.desired(desired)):
             assert isinstance(data, bytes)
+        assert foreign.command_step(wire.command(np.zeros(n), step)) == step
         back = decode_joint_state(js, dt)
         assert back.step == step and back.time_s == step * dt
         np.testing.assert_array_equal(back.position, sample.position)
         np.testing.assert_array_equal(back.effort, sample.effort)
-    assert wire.checked == 4 * 7
+    assert wire.checked == 4 * 8  # the seven topics and one more command
 
 
 def test_decode_joint_state_reads_any_joint_state() -> None:

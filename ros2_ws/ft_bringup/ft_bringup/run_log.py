@@ -21,7 +21,7 @@ import yaml
 from ft_bringup.bag import BagWriter, TopicSpec, serialize
 from ft_bringup.bag.fast_mcap import LOG_TIME_OFFSET, MESSAGE_HEAD, PUBLISH_TIME_OFFSET, message_head
 from ft_bringup.bag.qos_yaml import qos_from_rclpy
-from ft_msgs_py import convert
+from ft_msgs_py import convert, foreign
 from ft_msgs_py import topics as T
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
@@ -79,16 +79,19 @@ class StepBlock:
             times += [pos + LOG_TIME_OFFSET, pos + PUBLISH_TIME_OFFSET]
             body = pos + MESSAGE_HEAD.size
             slots += [(body + slot.offset, slot.kind, slot.count) for slot in fixed.slots]
+            if topic == T.COMMANDS:  # the step in the layout's label (ft_msgs_py.foreign)
+                self._step_at = body + foreign.STEP_OFFSET
             pos = body + fixed.size
         self.template = b"".join(parts)
         self._times = tuple(times)
         self._slots = tuple(slots)
 
-    def fill(self, t_ns: int, values: Sequence[Any]) -> bytearray:
-        """The block of the step at ``t_ns`` [ns] with ``values`` (one per slot, in topic then slot order)."""
+    def fill(self, t_ns: int, values: Sequence[Any], step: int = 0) -> bytearray:
+        """The block of ``step`` at ``t_ns`` [ns] with ``values`` (one per slot, in topic then slot order)."""
         if len(values) != len(self._slots):
             raise ValueError(f"StepBlock.fill: expected {len(self._slots)} values, got {len(values)}")
         buf = bytearray(self.template)
+        buf[self._step_at:self._step_at + foreign.STEP_DIGITS] = b"%010d" % step
         for offset in self._times:
             _U64.pack_into(buf, offset, t_ns)
         for (offset, kind, count), value in zip(self._slots, values, strict=True):
@@ -144,7 +147,7 @@ class StepWriter:
             values = (sec, nsec, sec, nsec, sample.position, sample.velocity, sample.effort,
                       convert.truth_data(truth), sec, nsec, *convert.ee_pose_values(ee_pose), command,
                       mode.to_array(), desired_next.to_array())
-            self.writer.write_records(block.fill(t_ns, values), t_ns, block.records)
+            self.writer.write_records(block.fill(t_ns, values, sample.step), t_ns, block.records)
         else:
             wire, write = self.wire, self.writer.write
             wire.check_next()
@@ -152,7 +155,7 @@ class StepWriter:
             write(T.JOINT_STATES, wire.joint_states(sample), t_ns, t_ns)
             write(T.FAULT_TRUTH, wire.fault_truth(truth), t_ns, t_ns)
             write(T.EE_POSE, wire.ee_pose(ee_pose, t_ns), t_ns, t_ns)
-            write(T.COMMANDS, wire.command(command), t_ns, t_ns)
+            write(T.COMMANDS, wire.command(command, sample.step), t_ns, t_ns)
             write(T.SUPERVISOR_MODE, wire.mode(mode), t_ns, t_ns)
             write(T.DESIRED_STATE, wire.desired(desired_next), t_ns, t_ns)
             if self.block is None:

@@ -20,6 +20,7 @@ from ft_bringup.bag.reader import ScanState, scan
 from ft_bringup.bag.writer import EXTRA_METADATA_NAME
 from ft_bringup.run_log import SCENARIO_KEY
 from ft_msgs_py import topics as T
+from ft_msgs_py.foreign import command_step
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
 from ft_msgs_py.scenario import ScenarioError, validate_scenario
 
@@ -72,7 +73,8 @@ def load_run(path: str | Path) -> RunRecord:
         raise RunLogError(f"{p}: no such file")
     state = ScanState(p)
     js: dict[int, JointState] = {}
-    cmds: list[np.ndarray] = []
+    cmds: list[np.ndarray] = []  # commands without a step label (logs from before the label), in order
+    cmd_by_step: dict[int, np.ndarray] = {}
     modes: dict[int, np.ndarray] = {}
     desired: dict[int, np.ndarray] = {}
     ee: dict[int, np.ndarray] = {}
@@ -92,14 +94,19 @@ def load_run(path: str | Path) -> RunRecord:
             if topic == T.JOINT_STATES:
                 m = deserialize_message(data, JointState)
                 js[int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)] = m
-            elif topic == T.COMMANDS:
-                cmds.append(np.asarray(deserialize_message(data, Float64MultiArray).data, dtype=float))
-            elif topic == T.SUPERVISOR_MODE:
+            elif topic == T.COMMANDS:  # by the step in the label; a foreign one has none (ft_msgs_py.foreign)
+                values = np.asarray(deserialize_message(data, Float64MultiArray).data, dtype=float)
+                k = command_step(data)
+                if k is None:
+                    cmds.append(values)
+                else:
+                    cmd_by_step.setdefault(k, values)
+            elif topic == T.SUPERVISOR_MODE:  # the first of a step, as the nodes take it
                 row = np.asarray(deserialize_message(data, Float64MultiArray).data, dtype=float)
-                modes[int(row[0])] = row
+                modes.setdefault(int(row[0]), row)
             elif topic == T.DESIRED_STATE:
                 row = np.asarray(deserialize_message(data, Float64MultiArray).data, dtype=float)
-                desired[int(row[0])] = row
+                desired.setdefault(int(row[0]), row)
             elif topic == T.EE_POSE:
                 from geometry_msgs.msg import PoseStamped  # noqa: PLC0415
 
@@ -133,8 +140,8 @@ def load_run(path: str | Path) -> RunRecord:
     vel = np.array([js[t].velocity for t in steps])
     eff = np.array([js[t].effort for t in steps])
     cmd = np.full((count, n), np.nan)
-    for k, c in enumerate(cmds[:count]):
-        if c.shape == (n,):
+    for k, c in (cmd_by_step.items() if cmd_by_step else enumerate(cmds)):
+        if 0 <= k < count and c.shape == (n,):
             cmd[k] = c
     mode_rows = np.full((count, supervisor_layout(n).size), np.nan)
     for k, row in modes.items():

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ft_bringup.run_integrity import integrity_summary
 from ft_bringup.run_record import RunRecord
 from ft_supervisor.planner_core import build_planner_core
 
@@ -143,5 +144,6 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         "safe_stop": safe[0]["reason"] if safe else None,
         "steps": int(t.shape[0]),
         "complete": rec.complete,
+        **integrity_summary(rec),
         "wall_time_s": None if wall_time_s is None else round(float(wall_time_s), 3),
     }
