@@ -70,9 +70,11 @@ def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id
     out.mkdir(parents=True, exist_ok=True)
     dump_scenario(scenario, out / "scenario.yaml")
     if runner == "direct":
-        from ft_bringup.direct_runner import run_direct, stderr_progress  # noqa: PLC0415
+        from ft_bringup.direct_runner import run_direct_arrays, stderr_progress  # noqa: PLC0415
 
-        wall = run_direct(scenario, out, None if quiet else stderr_progress(scenario["name"] or "run"))
+        arrays = run_direct_arrays(scenario, out, None if quiet else stderr_progress(scenario["name"] or "run"))
+        return write_run_outputs(out, scenario, arrays.wall_time_s, runner, figures=figures,
+                                 record=arrays.record(scenario, out / "run.mcap"))
     else:
         from ft_bringup.graph_runner import run_graph  # noqa: PLC0415
 
@@ -85,7 +87,6 @@ def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id
                   file=sys.stderr)
             return None
         return json.loads((out / "summary.json").read_text())
-    return write_run_outputs(out, scenario, wall, runner, figures=figures)
 
 
 def _add_report(sub: argparse._SubParsersAction) -> None:
@@ -119,10 +120,17 @@ def _add_bag_tools(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=tools.run_recover)
 
 
+#: The subcommand being parsed (set by ``main``): the modules of the others are not imported.
+_COMMAND: str | None = None
+
+
 def _add_optional(sub: argparse._SubParsersAction, name: str, module: str, help_text: str) -> None:
-    """Subcommands whose modules carry their own arguments (graph, replay, bench)."""
+    """Subcommands whose modules carry their own arguments (graph, replay, bench, campaign)."""
     import importlib  # noqa: PLC0415
 
+    if _COMMAND is not None and _COMMAND != name:  # listed in --help; its arguments are not needed
+        sub.add_parser(name, help=help_text, description=help_text)
+        return
     try:
         mod = importlib.import_module(f"ft_bringup.{module}")
     except ImportError as exc:  # pragma: no cover - only while a module is missing
@@ -158,6 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    global _COMMAND
+    words = list(sys.argv[1:] if argv is None else argv)
+    _COMMAND = words[0] if words and not words[0].startswith("-") else None
     parser = build_parser()
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)

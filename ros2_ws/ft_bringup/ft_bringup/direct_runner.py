@@ -2,12 +2,14 @@
 
 The loop is the lockstep of docs/ARCHITECTURE.md, step for step what the graph does, so both runners
 give the same numbers. ``run_direct`` writes ``run.mcap`` (the same topics the graph records);
-``simulate`` runs without a log and returns the arrays (the no-failure twin of a report uses it).
+``simulate`` returns the run's arrays, with or without a log; ``SimulationArrays.record`` makes them
+the ``RunRecord`` that summary and figures are computed from, so a run never reads its own log back.
 """
 
 from __future__ import annotations
 
 import gc
+import json
 import sys
 import threading
 import time
@@ -19,8 +21,10 @@ from typing import Any
 import numpy as np
 
 from ft_bringup.run_log import StepWriter, open_run_log
+from ft_bringup.run_record import RunRecord
 from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
+from ft_msgs_py.layouts import desired_layout, supervisor_layout
 from ft_msgs_py.topics import DIAGNOSTICS_PERIOD_STEPS
 from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.planner_core import build_planner_core
@@ -32,7 +36,9 @@ Progress = Callable[[int, int, str], None]
 @dataclass
 class SimulationArrays:
     """Per-step arrays of a run: time [s], measured position [rad], applied effort [N m] (of the
-    interval before each step), command [N m], true end-effector pose."""
+    interval before each step), command [N m], true end-effector pose; measured velocity [rad/s], the
+    supervisor's mode rows and the planner's desired rows of each step (the flat layouts of
+    ``ft_msgs_py.layouts``), and every event as it reads back from the log (RUN_END last)."""
 
     time_s: np.ndarray
     position: np.ndarray
@@ -41,6 +47,22 @@ class SimulationArrays:
     ee_pose: np.ndarray
     wall_time_s: float
     safe_stop_reason: str
+    velocity: np.ndarray | None = None
+    mode: np.ndarray | None = None
+    desired: np.ndarray | None = None
+    events: list[dict[str, Any]] | None = None
+
+    def record(self, scenario: Mapping[str, Any], log_path: str | Path | None = None) -> RunRecord:
+        """The run as ``load_run`` reads it from its log (the same summary; ``test_fast_report``)."""
+        run_end = self.events[-1] if self.events else {}
+        return RunRecord(Path(log_path or ""), dict(scenario), float(scenario["run"]["dt_s"]), self.time_s,
+                         self.position, self.velocity, self.effort, self.command, self.ee_pose, self.mode,
+                         self.desired, list(self.events or []), complete=True, run_info=run_end)
+
+
+def _as_logged(event: dict[str, Any]) -> dict[str, Any]:
+    """An event as the log gives it back (``convert.event_msg`` is JSON with sorted keys)."""
+    return json.loads(json.dumps(event, sort_keys=True))
 
 
 def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
@@ -57,6 +79,10 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
     out_e = np.zeros((steps + 1, n))
     out_c = np.zeros((steps + 1, n))
     out_x = np.zeros((steps + 1, 3))
+    out_v = np.zeros((steps + 1, n))
+    out_m = np.zeros((steps + 1, supervisor_layout(n).size))
+    out_d = np.zeros((steps + 1, desired_layout(n).size))
+    events_all: list[dict[str, Any]] = []
     writer = open_run_log(log_path, scenario) if log_path is not None else None
     if writer is not None and threading.current_thread() is threading.main_thread():
         # Ctrl-C / SIGTERM inside an MCAP write would finalise a half-written chunk: the writer holds the
@@ -71,6 +97,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         mode_prev = sup.initial_mode()
         sample = sim.sample()
         desired = plan.desired(0, sample, mode_prev)
+        out_d[0] = desired.to_list()
         if step_writer is not None:
             step_writer.write_initial_desired(desired)
         cmd_prev = np.zeros(n)
@@ -84,8 +111,13 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
             desired_next = plan.desired(k + 1, sample, mode_prev)
             ee = sim.ee_pose()
             out_q[k], out_e[k], out_c[k], out_x[k] = sample.position, sample.effort, cmd, ee
+            out_v[k], out_m[k] = sample.velocity, mode.to_list()
+            if k < steps:
+                out_d[k + 1] = desired_next.to_list()
+            events = sim.pop_events() + sup.pop_events()
+            if events:
+                events_all.extend(_as_logged(e) for e in events)
             if step_writer is not None:
-                events = sim.pop_events() + sup.pop_events()
                 diag = None
                 if sup.diagnostics_due(mode, DIAGNOSTICS_PERIOD_STEPS):
                     diag = convert.diagnostics_msg(k * step_writer.dt_ns, names, health_from_mode(mode),
@@ -98,13 +130,16 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
             if progress is not None and k % report_every == 0:
                 progress(k, steps, mode.stage.name)
         wall = time.perf_counter() - t_start
+        run_end = convert.run_end_event(steps, dt, "direct", wall)
+        events_all.append(_as_logged(run_end))
         if step_writer is not None:
-            step_writer.write_event(convert.run_end_event(steps, dt, "direct", wall))
+            step_writer.write_event(run_end)
     finally:
         gc.unfreeze()
         if writer is not None:
             writer.close()
-    return SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason)
+    return SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason, out_v, out_m, out_d,
+                            events_all)
 
 
 def stderr_progress(label: str) -> Progress:
@@ -125,7 +160,12 @@ def stderr_progress(label: str) -> Progress:
 
 def run_direct(scenario: Mapping[str, Any], out_dir: str | Path, progress: Progress | None = None) -> float:
     """Run into ``out_dir/run.mcap``; returns the loop's wall time [s]."""
+    return run_direct_arrays(scenario, out_dir, progress).wall_time_s
+
+
+def run_direct_arrays(scenario: Mapping[str, Any], out_dir: str | Path,
+                      progress: Progress | None = None) -> SimulationArrays:
+    """Run into ``out_dir/run.mcap``; returns the run's arrays (``SimulationArrays.record``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    arrays = simulate(scenario, out / "run.mcap", progress)
-    return arrays.wall_time_s
+    return simulate(scenario, out / "run.mcap", progress)

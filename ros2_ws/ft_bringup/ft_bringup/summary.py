@@ -20,7 +20,6 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import numpy as np
@@ -74,12 +73,11 @@ def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
 
 
 def nominal_twin_effort(scenario: dict[str, Any]) -> np.ndarray:
-    """Applied torque of the same scenario without faults (the 'no-failure torque')."""
-    from ft_bringup.direct_runner import simulate  # noqa: PLC0415
+    """Applied torque of the same scenario without faults (the 'no-failure torque'), computed once per
+    twin scenario and reused (``twin_cache``)."""
+    from ft_bringup.twin_cache import twin_effort  # noqa: PLC0415
 
-    twin = copy.deepcopy(scenario)
-    twin["faults"] = []
-    return simulate(twin).effort
+    return twin_effort(scenario)
 
 
 def _round(x: float | None, nd: int = 9) -> float | None:
