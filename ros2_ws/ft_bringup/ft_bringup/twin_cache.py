@@ -65,10 +65,9 @@ def code_version() -> str:
     global _CODE_VERSION
     if _CODE_VERSION is None:
         import importlib  # noqa: PLC0415
+        from importlib.metadata import version  # noqa: PLC0415
 
-        import pinocchio  # noqa: PLC0415
-
-        h = hashlib.sha256(f"numpy {np.__version__} pinocchio {pinocchio.__version__}".encode())
+        h = hashlib.sha256(f"numpy {np.__version__} pin {version('pin')}".encode())
         for module in ("ft_msgs_py.scenario", "ft_sim.simulator_core", "ft_controller.controller_core",
                        "ft_supervisor.supervisor_core"):  # one module of each core package: its folder
             root = Path(importlib.import_module(module).__file__).parent
