@@ -22,6 +22,7 @@ DESIRED_STATE = "/ft/desired_state"
 SUPERVISOR_MODE = "/ft/supervisor/mode"
 EVENTS = "/ft/events"
 DIAGNOSTICS = "/diagnostics"
+ARM_MARKERS = "/ft/arm_markers"
 
 LOCKSTEP_DEPTH = 20000
 
@@ -40,6 +41,15 @@ CLOCK_QOS = QoSProfile(
 STATUS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: The arm's markers (``ft_sim.arm_view``, 30 per second of sim time): reliable, a recorder may fall
+#: 1000 messages (about 33 s of sim time) behind without losing one.
+MARKER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -65,6 +75,7 @@ TOPICS: tuple[TopicInfo, ...] = (
     TopicInfo(DESIRED_STATE, "std_msgs/msg/Float64MultiArray", LOCKSTEP_QOS, "ft_planner"),
     TopicInfo(EVENTS, "std_msgs/msg/String", STATUS_QOS, "ft_supervisor"),
     TopicInfo(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STATUS_QOS, "ft_supervisor"),
+    TopicInfo(ARM_MARKERS, "visualization_msgs/msg/MarkerArray", MARKER_QOS, "ft_simulator"),
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}

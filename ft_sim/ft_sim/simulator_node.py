@@ -35,6 +35,7 @@ from ft_msgs_py import convert, node_common
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Event, Stage
 from ft_msgs_py.lockstep import LockstepNode, StepBuffer, StepTiming, initial_mode
+from ft_sim.arm_view import build_arm_view, step_markers
 from ft_sim.simulator_core import build_simulator_core
 
 
@@ -61,6 +62,9 @@ class SimulatorNode(LockstepNode):
         self.pub_ee = self.contract_publisher(T.EE_POSE)
         self.pub_events = self.contract_publisher(T.EVENTS)
         self.pub_diag = self.contract_publisher(T.DIAGNOSTICS)
+        self.pub_markers = self.contract_publisher(T.ARM_MARKERS)
+        self.view = build_arm_view(self.scenario)
+        self.desired_now = None  # desired k of the step being published (None at step 0: never received)
         self.commands: StepBuffer = StepBuffer(T.COMMANDS)
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
         self.desired: StepBuffer = StepBuffer(T.DESIRED_STATE)
@@ -89,7 +93,7 @@ class SimulatorNode(LockstepNode):
             k = self.step_k
             cmd = self.commands.pop(k)
             mode = self.modes.pop(k)
-            self.desired.pop(k + 1)
+            self.desired_now = self.desired.pop(k + 1)
             if k >= self.num_steps:
                 self._complete()
                 return
@@ -118,6 +122,9 @@ class SimulatorNode(LockstepNode):
         self.pub_ee.publish(wire.ee_pose(ee, t_ns))
         for event in self.core.pop_events():
             self.pub_events.publish(convert.event_msg(event))
+        markers = step_markers(self.view, sample, truth, self.mode_prev, self.desired_now)
+        if markers is not None:
+            self.pub_markers.publish(markers)
         self.published_at = time.monotonic()
 
     def _start(self) -> None:

@@ -32,26 +32,45 @@ def positions(mcap: Path, dt_ns: int) -> dict[int, np.ndarray]:
     return out
 
 
+def markers(mcap: Path) -> dict[int, list[tuple[str, str, int, np.ndarray]]]:
+    """/ft/arm_markers by log time: (namespace, text, action, points) of every marker."""
+    out = {}
+    for m in read_messages(mcap, [T.ARM_MARKERS]):
+        msg = decode(m.type_name, m.data)
+        out[m.log_time_ns] = [(x.ns, x.text, x.action, np.array([[p.x, p.y, p.z] for p in x.points]).reshape(-1, 3))
+                              for x in msg.markers]
+    return out
+
+
 def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path) -> None:
     """Through a failure and its recovery. The composed run shares its records read-only, so it also
     checks that no node changes what it published or what it received (that would raise)."""
     scenario = graph_api.load(graph_api.FAILURE_SCENARIO, graph_api.SHORT_FAILURE)
     dt_ns = round(scenario["run"]["dt_s"] * 1e9)
     steps = round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"])
-    runs = {}
+    runs, views = {}, {}
     for mode in ("separate", "composed"):
         rc = graph_runner.run_graph(scenario, tmp_path / mode, processes=mode, write_outputs=False,
                                     peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S,
                                     read_only_records=mode == "composed")
         assert rc == 0, mode
         runs[mode] = positions(tmp_path / mode / "run.mcap", dt_ns)
+        views[mode] = markers(tmp_path / mode / "run.mcap")
     run_direct(scenario, tmp_path / "direct")
     runs["direct"] = positions(tmp_path / "direct" / "run.mcap", dt_ns)
+    views["direct"] = markers(tmp_path / "direct" / "run.mcap")
     for name, run in runs.items():
         assert sorted(run) == list(range(steps + 1)), name
     for name in ("separate", "composed"):
         worst = max(float(np.max(np.abs(runs[name][k] - runs["direct"][k]))) for k in runs["direct"])
         assert worst <= 1e-12, (name, worst)
+        # the arm's markers: the same frames, texts and geometry (the simulator node and the direct
+        # runner call the same ft_sim.arm_view)
+        assert sorted(views[name]) == sorted(views["direct"]) and len(views[name]) > 30, name
+        for t, frame in views["direct"].items():
+            for (ns, text, action, pts), (ns2, text2, action2, pts2) in zip(frame, views[name][t], strict=True):
+                assert (ns, text, action) == (ns2, text2, action2), (name, t)
+                assert pts.shape == pts2.shape and np.allclose(pts, pts2, rtol=0, atol=1e-12), (name, t, ns)
     # the run moved: the comparison is not between two frozen arms
     assert float(np.max(np.abs(runs["direct"][steps] - runs["direct"][0]))) > 0.1
 

@@ -26,6 +26,7 @@ from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
 from ft_msgs_py.topics import DIAGNOSTICS_PERIOD_STEPS
+from ft_sim.arm_view import build_arm_view, step_markers
 from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.planner_core import build_planner_core
 from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
@@ -89,6 +90,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         # signal until the message is stored, closes the file, then raises KeyboardInterrupt / SystemExit.
         writer.finalize_on_signals()
     step_writer = StepWriter(writer, names, dt) if writer is not None else None
+    view = build_arm_view(scenario) if writer is not None else None
     # the loop's garbage collections need not rescan what existed before the run (a sweep's or the
     # paper run's earlier results and figures made them up to 15 % slower, measured)
     gc.freeze()
@@ -123,6 +125,9 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
                     diag = convert.diagnostics_msg(k * step_writer.dt_ns, names, health_from_mode(mode),
                                                    mode.stage, values=sup.diagnostics_values(mode, sample))
                 step_writer.write_step(sample, truth, ee, cmd, mode, desired_next, events, diag)
+                markers = step_markers(view, sample, truth, mode_prev, desired if k > 0 else None)
+                if markers is not None:
+                    step_writer.write_markers(k, markers)
             if k == steps:
                 break
             sim.step(cmd, mode_prev)

@@ -165,6 +165,11 @@ class StepWriter:
         if diagnostics is not None:
             self._w(T.DIAGNOSTICS, diagnostics, t_ns)
 
+    def write_markers(self, step: int, data: bytes) -> None:
+        """The arm's MarkerArray of ``step`` (CDR bytes, ``ft_sim.arm_view.step_markers``)."""
+        t_ns = step * self.dt_ns
+        self.writer.write(T.ARM_MARKERS, data, t_ns, t_ns)
+
     def write_event(self, event: dict[str, Any]) -> None:
         """One /ft/events message at the event's step."""
         t_ns = int(event["step"]) * self.dt_ns
