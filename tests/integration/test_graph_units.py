@@ -351,7 +351,8 @@ def test_teardown_watchdog_is_armed_by_a_signal_the_blocked_loop_never_sees(sig:
 
 def test_graph_env_is_isolated() -> None:
     env = process_tools.graph_env(42, base={"ROS_LOCALHOST_ONLY": "1", "PATH": "/bin"})
-    assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"].endswith("loopback.xml")
     assert "ROS_LOCALHOST_ONLY" not in env and env["PATH"] == "/bin"
     with pytest.raises(ValueError, match="domain_id"):
         process_tools.graph_env(300)

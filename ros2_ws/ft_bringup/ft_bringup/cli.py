@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -153,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Fault-tolerant manipulator control: run the paper's scenarios through the cores "
         "(direct) or the ROS 2 node graph, and work with their MCAP logs.",
     )
+    parser.add_argument("--network", choices=("loopback", "open"), default=None,
+                        help="DDS of every process started: loopback only (default; the shipped Fast DDS "
+                        "profile, also $FT_NETWORK) or open (Fast DDS defaults, subnet discovery)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_run(sub)
     _add_report(sub)
@@ -173,6 +177,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)
     try:
+        from ft_bringup import network  # noqa: PLC0415
+
+        network.apply(os.environ, args.network)  # before this process's first DDS participant
         if args.command == "run":
             return _cmd_run(args)
         if args.command == "report":

@@ -28,7 +28,7 @@ from typing import Any
 
 import yaml
 
-from ft_bringup import process_tools
+from ft_bringup import network, process_tools
 from ft_msgs_py import convert, lockstep, node_common
 from ft_msgs_py import topics as T
 
@@ -124,7 +124,7 @@ class Monitor:
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import String
 
-        os.environ.update(process_tools.LOCALHOST_DISCOVERY)
+        network.apply(os.environ, os.environ.get(network.ENV_VAR))  # before this process's first participant
         self.context = node_common.init_context([], domain_id=domain_id)
         self.node = node_common.GraphNode("ft_graph_runner", context=self.context)
         self.executor = node_common.make_executor(self.context, "events")

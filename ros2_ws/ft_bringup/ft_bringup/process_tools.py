@@ -19,17 +19,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-#: The variables that isolate a graph: its DDS domain and localhost-only discovery.
-LOCALHOST_DISCOVERY = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+from ft_bringup import network
+
+#: The variables that keep a process's DDS on loopback (``ft_bringup.network``, the default mode).
+LOCALHOST_DISCOVERY = network.network_env("loopback")
 
 
 def graph_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """The environment of a graph child: ``base`` (default ``os.environ``) plus the domain id,
-    localhost-only discovery and unbuffered Python output."""
+    """The environment of a graph child: ``base`` (default ``os.environ``) plus the domain id, the
+    network mode of ``ft_bringup.network`` (loopback only unless ``FT_NETWORK=open``) and unbuffered
+    Python output."""
     if not 0 <= int(domain_id) <= 232:
         raise ValueError(f"domain_id: expected 0..232, got {domain_id!r}")
     env = dict(os.environ if base is None else base)
-    env.update(LOCALHOST_DISCOVERY)
+    network.apply(env, env.get(network.ENV_VAR))
     env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env["PYTHONUNBUFFERED"] = "1"
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the discovery range replaces it
