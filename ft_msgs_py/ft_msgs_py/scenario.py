@@ -203,29 +203,70 @@ def resolve_scenario_path(name_or_path: str) -> Path:
 def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> dict[str, Any]:
     """Read, override (``key.path=value``, value parsed as YAML), validate and fill a scenario."""
     path = resolve_scenario_path(name_or_path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    if raw is None:
-        raw = {}
+    raw = _read_yaml(path)
+    if raw is None or raw == {}:
+        raise ScenarioError(f"{path}: empty: no scenario fields in it (a scenario needs at least a name)")
     if not isinstance(raw, dict):
         raise ScenarioError(f"{path}: the top level must be a mapping (got {type(raw).__name__})")
     for item in overrides:
         apply_override(raw, item, str(path))
-    return validate_scenario(raw, str(path))
+    try:
+        return validate_scenario(raw, str(path))
+    except ScenarioError as exc:
+        raise _blame_override(exc, str(path), overrides) from None
+
+
+def _read_yaml(path: Path) -> Any:
+    """The YAML document in ``path`` (YAML 1.2 floats: ``yaml_numbers``); ScenarioError naming the file."""
+    from ft_msgs_py.yaml_numbers import load  # noqa: PLC0415
+
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    nul = data.find(b"\0")
+    if nul >= 0:
+        raise ScenarioError(f"{path}: not a text file (binary data: a NUL byte at offset {nul})")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not a UTF-8 text file (byte {exc.start}: {data[exc.start]:#04x})") from None
+    try:
+        return load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. a YAML timestamp out of range
+        raise ScenarioError(f"{path}: a value YAML cannot read ({type(exc).__name__}: {exc})") from None
+
+
+def _blame_override(exc: ScenarioError, source: str, overrides: Sequence[str]) -> ScenarioError:
+    """``exc`` naming the ``--set`` argument instead of the file when that argument set the field."""
+    text = str(exc)
+    if not text.startswith(f"{source}: "):
+        return exc
+    rest = text[len(source) + 2:]
+    field = rest.split(":", 1)[0].replace("[", ".").replace("]", "")
+    for item in reversed(list(overrides)):
+        key = item.split("=", 1)[0].strip()
+        if field == key or field.startswith(f"{key}.") or key.startswith(f"{field}."):
+            return ScenarioError(f"--set {item}: {rest}")
+    return exc
 
 
 def apply_override(tree: dict[str, Any], item: str, source: str = "--set") -> None:
     """Apply one ``a.b.c=value`` override in place (list elements by index: ``faults.0.time_s=5``)."""
     if "=" not in item:
         raise ScenarioError(f"--set {item}: expected key.path=value")
+    from ft_msgs_py.yaml_numbers import load  # noqa: PLC0415
+
     key, text = item.split("=", 1)
+    if not key.strip() or any(not part for part in key.strip().split(".")):
+        raise ScenarioError(f"--set {item}: expected key.path=value (empty key or path part)")
     try:
-        value = yaml.safe_load(text) if text != "" else ""
-    except yaml.YAMLError:
+        value = load(text) if text != "" else ""
+    except (yaml.YAMLError, ValueError, OverflowError, RecursionError):
         raise ScenarioError(f"--set {item}: value is not valid YAML (got {text!r})") from None
     parts = key.strip().split(".")
     node: Any = tree

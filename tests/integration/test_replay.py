@@ -157,7 +157,7 @@ def test_loop_repeats_until_sigint(domain_id: int, log_path: Path) -> None:
     finally:
         code = process_tools.stop_process(proc, timeout_s=10.0)  # SIGINT, wait, then escalate
         rx.close()
-    assert code == 0, proc.output()
+    assert code == 130, proc.output()  # interrupted (ft_bringup.exit_codes)
     got = rx.got[T.JOINT_STATES]
     assert got == (js * (len(got) // len(js) + 1))[: len(got)]
 

@@ -1,7 +1,8 @@
 """``ft``: the project's command line (run scenarios, the paper's table, logs, the live graph).
 
-Exit codes: 0 done; 1 the run failed (peer lost, safe stop by the simulator); 2 bad input (scenario,
-arguments, log), with one line on stderr naming the file, field and value; 130 interrupted (Ctrl-C).
+Exit codes: ``ft_bringup.exit_codes`` (the README's table): 0 done; 1 the run failed (lost peer, the
+plant's own safe stop, a damaged log); 2 bad input (scenario, arguments, output path, log), with one
+line on stderr naming the file, field and value; 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -44,13 +45,21 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from ft_bringup import exit_codes, output_paths, run_budget  # noqa: PLC0415
+
     if args.scenario == "paper":
         from ft_bringup.paper import run_paper  # noqa: PLC0415
 
-        return run_paper(Path(args.out or "runs/paper"), runner=args.runner, overrides=args.overrides,
+        out = output_paths.check_out_dir(args.out or "runs/paper", create=False)
+        return run_paper(out, runner=args.runner, overrides=args.overrides,
                          figures=not args.no_figures, quiet=args.quiet)
+    if args.out is not None:
+        output_paths.check_out_dir(args.out, create=False)
     scenario = load_scenario(args.scenario, args.overrides)
-    out = Path(args.out or f"runs/{scenario['name'] or Path(args.scenario).stem}")
+    out = Path(args.out) if args.out is not None else output_paths.default_out_dir(
+        scenario["name"] or Path(args.scenario).stem)
+    output_paths.check_out_dir(out, create=False)
+    run_budget.check_budget(scenario, out, source=args.scenario)
     summary = run_scenario(scenario, out, args.runner, domain_id=args.domain_id, processes=args.processes,
                            figures=not args.no_figures, quiet=args.quiet)
     if summary is None:
@@ -59,6 +68,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                               "ee_rms_error_after_recovery_m", "final_ee_error_m", "success",
                                               "safe_stop", "wall_time_s")}, indent=2))
     print(f"wrote {out}/run.mcap, summary.json, scenario.yaml" + ("" if args.no_figures else ", figures/"))
+    failure = exit_codes.run_failure(summary)
+    if failure:
+        print(f"ft run: the run failed: {failure}", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 
@@ -96,17 +109,25 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", help="a run.mcap written by ft run")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--allow-partial", action="store_true",
+                   help="exit 0 on a truncated, corrupt or incomplete log too (what is missing is still said)")
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from ft_bringup import output_paths  # noqa: PLC0415
     from ft_bringup.report import write_run_outputs  # noqa: PLC0415
     from ft_bringup.run_record import RunLogError  # noqa: PLC0415
 
+    output_paths.check_out_dir(args.out)
     try:
         summary = write_run_outputs(args.out, None, None, figures=not args.no_figures, log_path=args.log)
     except RunLogError as exc:
         raise CliError(str(exc)) from None
     print(json.dumps(summary, indent=2))
+    if summary.get("log_damage"):
+        print(f"ft report: {args.log}: damaged log: {summary['log_damage']}; the summary covers what is readable"
+              + ("" if args.allow_partial else " (exit 1; --allow-partial to accept it)"), file=sys.stderr)
+        return EXIT_OK if args.allow_partial else EXIT_FAILED
     return EXIT_OK
 
 

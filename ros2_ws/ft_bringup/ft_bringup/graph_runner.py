@@ -408,15 +408,20 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_launch(args: argparse.Namespace) -> int:
     """``ft launch``: the graph paced at ``--rate`` x real time; after the last step it holds the final
-    state (nodes up, /clock stopped) until Ctrl-C. Exit 0 on Ctrl-C."""
+    state (nodes up, /clock stopped) until Ctrl-C. Exit codes: ``ft_bringup.exit_codes`` (130 on Ctrl-C)."""
     import tempfile
 
+    from ft_bringup import exit_codes, output_paths, run_budget
     from ft_msgs_py.scenario import load_scenario
 
     if not args.rate > 0:
         print(f"ft launch: error: --rate: must be > 0 (got {args.rate})", file=sys.stderr)
         return 2
+    if args.out is not None:
+        output_paths.check_out_dir(args.out, create=False)
     scenario = load_scenario(args.scenario, list(args.overrides))
+    run_budget.check_budget(scenario, args.out or tempfile.gettempdir(), source=args.scenario,
+                            record=args.out is not None)
     stop = node_common.StopRequest().install()
     try:
         with tempfile.TemporaryDirectory(prefix="ft_launch_") as tmp:
@@ -424,9 +429,12 @@ def run_launch(args: argparse.Namespace) -> int:
             code = run_graph(scenario, out, args.domain_id, args.processes, peer_timeout_s=args.peer_timeout,
                              rate=args.rate, record=args.out is not None, hold_at_end=True,
                              write_outputs=args.out is not None, stop=stop)
-    except (ValueError, GraphRunError) as exc:
+    except GraphRunError as exc:
         print(f"ft launch: error: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.FAILED
+    except ValueError as exc:
+        print(f"ft launch: error: {exc}", file=sys.stderr)
+        return exit_codes.USAGE
     finally:
         stop.restore()
-    return 0 if code == 130 else code
+    return exit_codes.from_graph(code)

@@ -23,7 +23,8 @@ the middleware's threads. ``--wait-for-subscribers TOPIC`` (repeatable, or ``all
 message until each named topic has a matched subscription; at the end the player waits (up to
 ``--ack-timeout``) until reliable subscribers acknowledged everything, so a finite replay is complete.
 
-Exit codes: 0 done or stopped by SIGINT/SIGTERM; 1 no subscriber within ``--wait-timeout``;
+Exit codes (``ft_bringup.exit_codes``): 0 done; 130 stopped by SIGINT/SIGTERM (also ``--loop``); 1 no
+subscriber within ``--wait-timeout``;
 2 missing/corrupt log or bad arguments (one line on stderr). ``--rerun supervisor`` re-runs the
 supervisor core offline instead (``ft_bringup.rerun``).
 """
@@ -352,6 +353,8 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
                         "differ from the log; exit 0 identical, 1 different, 2 bad log")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                         help="--rerun: override a field of the log's scenario, e.g. detection.latency_s=0.1")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="--rerun: exit 0 on a truncated or corrupt log too (what is missing is still said)")
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -359,7 +362,7 @@ def run_replay(args: argparse.Namespace) -> int:
     if args.rerun == "supervisor":
         from ft_bringup.rerun import run_rerun  # noqa: PLC0415
 
-        return run_rerun(args.log, args.overrides, quiet=args.quiet)
+        return run_rerun(args.log, args.overrides, quiet=args.quiet, allow_partial=args.allow_partial)
     if args.overrides:
         print("ft replay: --set applies to --rerun only", file=sys.stderr)
         return 2
@@ -391,7 +394,7 @@ def run_replay(args: argparse.Namespace) -> int:
             print(f"ft replay: {exc}", file=sys.stderr)
             return 2
         if stop.requested:
-            return 0
+            return 130
         if missing:
             print(f"ft replay: no subscriber on {', '.join(missing)} after {args.wait_timeout:g} s",
                   file=sys.stderr)
@@ -400,7 +403,7 @@ def run_replay(args: argparse.Namespace) -> int:
         if not stop.requested and not player.wait_for_acks(args.ack_timeout) and not args.quiet:
             print(f"ft replay: not every reliable subscriber acknowledged within {args.ack_timeout:g} s",
                   file=sys.stderr)
-        return 0
+        return 130 if stop.requested else 0
     finally:
         if node is not None:
             node.destroy_node()

@@ -58,6 +58,7 @@ class RerunResult:
     event_diff: int | None
     overrides: list[str] = field(default_factory=list)
     logged_steps: int = 0
+    damage: str | None = None  # what the log is missing (``RunRecord.damage``)
 
     @property
     def identical(self) -> bool:
@@ -169,7 +170,7 @@ def rerun_supervisor(path: str | Path, overrides: Sequence[str] = ()) -> RerunRe
         p, n, steps, first, fields,
         None if first is None else rec.mode[first].copy(), None if first is None else rows[first].copy(),
         int((~same).sum()), _timeline(rec, rec.mode, logged_events), _timeline(rec, rows, events),
-        logged_events, events, event_diff, list(overrides), logged_steps,
+        logged_events, events, event_diff, list(overrides), logged_steps, rec.damage,
     )
 
 
@@ -218,8 +219,9 @@ def format_result(res: RerunResult) -> str:
     return "\n".join(lines)
 
 
-def run_rerun(path: str, overrides: Sequence[str] = (), quiet: bool = False) -> int:
-    """CLI entry: print the comparison; 0 identical, 1 different, 2 bad log or override."""
+def run_rerun(path: str, overrides: Sequence[str] = (), quiet: bool = False, allow_partial: bool = False) -> int:
+    """CLI entry: print the comparison; 0 identical, 1 different or a damaged log (unless
+    ``allow_partial``: then only what is missing is said), 2 bad log or override."""
     from ft_msgs_py.scenario import ScenarioError  # noqa: PLC0415
 
     try:
@@ -229,4 +231,9 @@ def run_rerun(path: str, overrides: Sequence[str] = (), quiet: bool = False) -> 
         return 2
     if not quiet or not res.identical:
         print(format_result(res))
+    if res.damage:
+        print(f"ft replay --rerun supervisor: {path}: damaged log: {res.damage}; compared only the steps it holds"
+              + ("" if allow_partial else " (exit 1; --allow-partial to accept it)"), file=sys.stderr)
+        if not allow_partial:
+            return 1
     return 0 if res.identical else 1

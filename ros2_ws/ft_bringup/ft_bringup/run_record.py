@@ -51,6 +51,7 @@ class RunRecord:
     events: list[dict[str, Any]] = field(default_factory=list)
     complete: bool = True
     run_info: dict[str, Any] = field(default_factory=dict)  # the RUN_END event (runner, wall_time_s), if logged
+    damage: str | None = None  # what the log is missing (``log_damage``), None if nothing
 
     @property
     def n(self) -> int:
@@ -125,7 +126,8 @@ def load_run(path: str | Path) -> RunRecord:
     expected = int(round(scenario["run"]["duration_s"] / dt)) + 1
     return RunRecord(p, scenario, dt, np.arange(count) * dt, pos, vel, eff, cmd, ee_rows, mode_rows, des_rows,
                      events, complete=count == expected and scanned.has_footer,
-                     run_info=next((e for e in events if e.get("event") == "RUN_END"), {}))
+                     run_info=next((e for e in events if e.get("event") == "RUN_END"), {}),
+                     damage=describe_damage(scanned, count, expected))
 
 
 def _last_of_each(keys: np.ndarray) -> np.ndarray:
@@ -177,3 +179,17 @@ def _rows_by_step(decoded: la.Decoded, size: int, count: int) -> np.ndarray:
         first = _first_of_each(steps[idx])
         rows[steps[idx][first]] = data[idx][first]
     return rows
+
+
+def describe_damage(state: Any, steps: int, expected: int) -> str | None:
+    """What a log is missing, in one line (None if it is whole): an unreadable tail, no footer, steps.
+    ``state``: a scan result with ``truncated``, ``error`` and ``has_footer``."""
+    parts = []
+    if state.truncated or state.error:
+        parts.append(f"unreadable from a record on ({state.error}); what follows it is lost")
+    elif not state.has_footer:
+        parts.append("no footer (its writer did not finish)")
+    if steps < expected:
+        parts.append(f"/joint_states of steps 0..{steps - 1} only: {expected - steps} of the run's {expected} "
+                     f"steps missing")
+    return "; ".join(parts) or None

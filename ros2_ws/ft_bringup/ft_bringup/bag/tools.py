@@ -107,6 +107,8 @@ def add_recover_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('log', help='possibly truncated MCAP file (e.g. from a killed run)')
     parser.add_argument('-o', '--output', required=True, help='path of the clean, finalized copy')
     parser.add_argument('--force', action='store_true', help='overwrite OUT if it exists')
+    parser.add_argument('--allow-partial', action='store_true',
+                        help='exit 0 although the input was truncated or corrupt (what is missing is still said)')
 
 
 def _type_hash(channel: Any, type_name: str) -> str:
@@ -176,12 +178,21 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, force: bool = Fal
         tmp.unlink(missing_ok=True)
         raise
     return {'messages': count, 'skipped': skipped, 'start_ns': start, 'end_ns': end,
-            'source_truncated': state.truncated, 'source_had_footer': state.has_footer,
+            'source_truncated': state.truncated, 'source_had_footer': state.has_footer, 'error': state.error,
             'topics': len(mapped), 'output': str(dst)}
 
 
 def run_recover(args: argparse.Namespace) -> int:
-    """``ft recover LOG -o OUT``: 0 on success, 2 on a missing/unreadable input or existing OUT."""
+    """``ft recover LOG -o OUT``: 0 on a whole input; 1 on a truncated or corrupt one (the copy holds what
+    was readable; 0 with ``--allow-partial``) and when not one message was recoverable (nothing is
+    written); 2 on a missing/unreadable input or a bad OUT."""
+    from ft_bringup.output_paths import OutputPathError, check_out_file
+
+    try:
+        check_out_file(args.output, option='-o')
+    except OutputPathError as exc:
+        print(f'ft recover: {exc}', file=sys.stderr)
+        return 2
     try:
         result = recover(args.log, args.output, force=args.force)
     except FileExistsError as exc:
@@ -195,8 +206,18 @@ def run_recover(args: argparse.Namespace) -> int:
         span = (f"{result['start_ns'] / 1e9:.9f} s .. {result['end_ns'] / 1e9:.9f} s "
                 f"({(result['end_ns'] - result['start_ns']) / 1e9:.3f} s)")
     state = 'truncated' if result['source_truncated'] or not result['source_had_footer'] else 'complete'
+    if result['messages'] == 0:
+        Path(result['output']).unlink(missing_ok=True)
+        print(f"ft recover: {args.log}: no recoverable message ({result.get('error') or state}); nothing written",
+              file=sys.stderr)
+        return 1
     print(f"recovered {result['messages']} messages on {result['topics']} topics from {args.log} "
           f"({state}); span {span}; wrote {result['output']}")
     if result['skipped']:
         print(f"ft recover: skipped {result['skipped']} messages on channels without schema", file=sys.stderr)
+    if result['source_truncated']:
+        print(f"ft recover: {args.log}: unreadable from a record on ({result.get('error')}): what followed it is "
+              f"lost; the copy ends at {span}" + ('' if args.allow_partial else ' (exit 1; --allow-partial to '
+                                                   'accept it)'), file=sys.stderr)
+        return 0 if args.allow_partial else 1
     return 0
