@@ -142,8 +142,10 @@ def test_sigkill_loses_at_most_the_last_sync_period(tmp_path: Path,
     assert recovered <= progress[-1][0] + 25
 
     out = tmp_path / 'recovered.mcap'
-    assert tools.run_recover(_recover_args(str(path), '-o', str(out))) == 0
-    report = capsys.readouterr().out
+    assert tools.run_recover(_recover_args(str(path), '-o', str(out))) == 1  # a killed writer: truncated
+    cap = capsys.readouterr()
+    assert 'lost' in cap.err and '--allow-partial' in cap.err
+    report = cap.out
     assert f'recovered {recovered} messages' in report and str(out) in report
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with AnyReader([out], default_typestore=typestore) as reader:
@@ -160,7 +162,7 @@ def test_sigkill_loses_at_most_the_last_sync_period(tmp_path: Path,
     size = out.stat().st_size
     assert tools.run_recover(_recover_args(str(path), '-o', str(out))) == 2
     assert 'exists' in capsys.readouterr().err and out.stat().st_size == size
-    assert tools.run_recover(_recover_args(str(path), '-o', str(out), '--force')) == 0
+    assert tools.run_recover(_recover_args(str(path), '-o', str(out), '--force', '--allow-partial')) == 0
 
 
 @pytest.mark.parametrize(('signo', 'expected_rc'), [(signal.SIGINT, 0), (signal.SIGTERM, 128 + 15)])

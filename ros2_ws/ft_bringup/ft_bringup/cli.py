@@ -50,7 +50,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.scenario == "paper":
         from ft_bringup.paper import run_paper  # noqa: PLC0415
 
-        out = output_paths.check_out_dir(args.out or "runs/paper", create=False)
+        out = output_paths.check_out_dir(args.out or "runs/paper")
         return run_paper(out, runner=args.runner, overrides=args.overrides,
                          figures=not args.no_figures, quiet=args.quiet)
     if args.out is not None:
@@ -60,6 +60,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         scenario["name"] or Path(args.scenario).stem)
     output_paths.check_out_dir(out, create=False)
     run_budget.check_budget(scenario, out, source=args.scenario)
+    output_paths.check_out_dir(out)
     summary = run_scenario(scenario, out, args.runner, domain_id=args.domain_id, processes=args.processes,
                            figures=not args.no_figures, quiet=args.quiet)
     if summary is None:
@@ -214,6 +215,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except RuntimeError as exc:  # a graph run that could not start or finish (GraphRunError)
         print(f"ft {args.command}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except OSError as exc:  # the machine, not the input (disk full, a file vanished): the run failed
+        print(f"ft {args.command}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"\nft {args.command}: interrupted", file=sys.stderr)

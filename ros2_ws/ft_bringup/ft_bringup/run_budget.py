@@ -64,5 +64,6 @@ def check_budget(scenario: Mapping[str, Any], out: str | os.PathLike, source: st
         free = shutil.disk_usage(base).free
         log = steps * BYTES_PER_STEP_LOG
         if log > DISK_SHARE * free:
-            raise RunBudgetError(f"{what} would write a log of up to {_gb(log)}; {_gb(free)} free under {base}")
+            raise RunBudgetError(f"{what} would write a log of up to {_gb(log)} into {out}; {_gb(free)} free "
+                                 f"under {base}")
     return steps
