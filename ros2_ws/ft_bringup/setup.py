@@ -7,7 +7,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     package_data={'ft_bringup': ['config/scenarios/*.yaml', 'config/params/*.yaml',
-                               'config/fastdds/*.xml']},
+                               'config/fastdds/*.xml', 'config/campaigns/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/ft_bringup']),
         ('share/ft_bringup', ['package.xml']),

@@ -186,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_optional(sub, "launch", "graph_runner", "start the node graph paced in real time until Ctrl-C")
     _add_optional(sub, "replay", "player", "republish a log on live topics, or re-run the supervisor on it")
     _add_optional(sub, "bench", "bench", "time the graph against bare rclpy round trips")
+    _add_optional(sub, "campaign", "campaign", "run a grid or Monte Carlo campaign of scenarios on Dask")
     p = sub.add_parser("scenarios", help="list the shipped scenarios")
     p.set_defaults(func=lambda _a: print("\n".join(shipped_scenarios())) or EXIT_OK)
     return parser
