@@ -2,10 +2,12 @@
 
 The internal shock compares a run's applied torque with the same scenario run without faults
 (``summary``). That twin depends only on what drives a fault-free run: the robot, the trajectory, the
-controller (gains, model error), the sensors and the run's timing (dt, sub-steps, duration). So
-``twin_scenario`` drops the faults and sets the fields that act only on a failure (detection,
-recovery, brake), the success bounds, the name and the description to their defaults; runs that share
-a twin scenario share its hash (``twin_key``) and its effort array.
+controller (gains, model error), the sensors and the run's step (dt, sub-steps). So ``twin_scenario``
+drops the faults and sets the fields that act only on a failure (detection, recovery, brake), the
+success bounds, the name and the description to their defaults; runs that share a twin scenario
+share its hash (``twin_key``) and its effort array. The run's duration is not in the key: a shorter
+fault-free run is the first steps of a longer one (``test_twin_cache``, both robots), so the cache
+keeps the longest twin computed and a run takes its first steps; a longer run computes it anew.
 
 The key also holds a hash of the code a fault-free run executes (the source of the four core
 packages and the direct runner) and the numpy and Pinocchio versions, so a cache entry never
@@ -57,6 +59,11 @@ def twin_scenario(scenario: Mapping[str, Any]) -> dict[str, Any]:
     return validate_scenario(twin, "<fault-free twin>")
 
 
+def _steps(scenario: Mapping[str, Any]) -> int:
+    """Rows of the run's arrays (states 0 .. T)."""
+    return int(round(float(scenario["run"]["duration_s"]) / float(scenario["run"]["dt_s"]))) + 1
+
+
 _CODE_VERSION: str | None = None
 
 
@@ -81,8 +88,11 @@ def code_version() -> str:
 
 
 def twin_key(scenario: Mapping[str, Any]) -> str:
-    """SHA-256 (hex) of the twin scenario of ``scenario`` (canonical JSON) and of ``code_version``."""
-    text = json.dumps(_plain(twin_scenario(scenario)), sort_keys=True, separators=(",", ":"))
+    """SHA-256 (hex) of the twin scenario of ``scenario`` without its duration (canonical JSON) and of
+    ``code_version``."""
+    twin = _plain(twin_scenario(scenario))
+    twin["run"]["duration_s"] = None
+    text = json.dumps(twin, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(f"{code_version()}\n{text}".encode()).hexdigest()
 
 
@@ -123,20 +133,21 @@ def _write(directory: Path, key: str, effort: np.ndarray) -> None:
 
 
 def twin_effort(scenario: Mapping[str, Any]) -> np.ndarray:
-    """Applied torque [N m] per step of the fault-free twin of ``scenario`` (read-only array)."""
+    """Applied torque [N m] per step of the fault-free twin of ``scenario`` (read-only array, one row
+    per state of the run)."""
     global last_source
-    key = twin_key(scenario)
+    key, steps = twin_key(scenario), _steps(scenario)
     hit = _memory.get(key)
-    if hit is not None:
+    if hit is not None and hit.shape[0] >= steps:
         _memory.move_to_end(key)
         last_source = "memory"
-        return hit
+        return hit[:steps]
     directory = cache_dir()
     if directory is not None:
         effort = _read(directory / f"{key}.npy")
-        if effort is not None:
+        if effort is not None and effort.ndim == 2 and effort.shape[0] >= steps:
             last_source = "disk"
-            return _remember(key, effort)
+            return _remember(key, effort)[:steps]
     from ft_bringup.direct_runner import simulate  # noqa: PLC0415
 
     effort = np.ascontiguousarray(simulate(twin_scenario(scenario)).effort)

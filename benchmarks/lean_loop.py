@@ -1,0 +1,92 @@
+"""Benchmark: the direct runner's loop against a lean hand-written Pinocchio loop of the same run.
+
+Run from the repository root (about half a minute)::
+
+    .venv/bin/python benchmarks/lean_loop.py [--repeat 3] [--scenario serial_nominal]
+
+The lean loop is the least a 1 kHz computed-torque simulation of the scenario's 4R arm can do in
+Python with Pinocchio: per step the 4-5-6 reference of every joint (numpy), one RNEA for the
+computed torque (exact model, PD on the error), and one RK4 step of the plant with four ABA calls;
+no supervisor, planner, log or bookkeeping. It runs as many steps as the scenario. The direct runner
+runs the scenario with its MCAP log into a temporary directory (``direct_runner.simulate``); both in
+this one process, alternately, ``--repeat`` times; the best of each is compared. Target (issue 13):
+direct runner with log <= 2x the lean loop. ``uptime`` is printed beside the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ft_bringup import direct_runner
+from ft_msgs_py.scenario import load_scenario
+from ft_sim.robots import serial_dynamics
+
+
+def lean_loop(scenario: dict) -> float:
+    """Wall time [s] of the lean loop for the scenario's steps."""
+    dyn = serial_dynamics(scenario["robot"])
+    model, data = dyn.model, dyn.model.createData()
+    dt = scenario["run"]["dt_s"]
+    steps = int(round(scenario["run"]["duration_s"] / dt))
+    q0 = np.deg2rad(scenario["trajectory"]["start_deg"])
+    q1 = np.deg2rad(scenario["trajectory"]["end_deg"])
+    duration = scenario["trajectory"]["duration_s"]
+    kp, kv = 74.0, 15.0
+    q, v = q0.copy(), np.zeros_like(q0)
+    rnea, aba = pin.rnea, pin.aba
+    t_start = time.perf_counter()
+    for k in range(steps):
+        s = min(k * dt / duration, 1.0)
+        p = s ** 4 * (35 - 84 * s + 70 * s * s - 20 * s ** 3)
+        pd = 140 * s ** 3 * (1 - s) ** 3 / duration
+        pdd = 420 * s ** 2 * (1 - s) ** 2 * (1 - 2 * s) / duration ** 2
+        dq = q1 - q0
+        qr, vr, ar = q0 + p * dq, pd * dq, pdd * dq
+        tau = rnea(model, data, q, v, ar + kv * (vr - v) + kp * (qr - q)).copy()
+        a1 = aba(model, data, q, v, tau).copy()
+        a2 = aba(model, data, q + 0.5 * dt * v, v + 0.5 * dt * a1, tau).copy()
+        a3 = aba(model, data, q + 0.5 * dt * (v + 0.5 * dt * a1), v + 0.5 * dt * a2, tau).copy()
+        a4 = aba(model, data, q + dt * (v + 0.5 * dt * a2), v + dt * a3, tau).copy()
+        q = q + dt * v + dt * dt / 6.0 * (a1 + a2 + a3)
+        v = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+    wall = time.perf_counter() - t_start
+    if not np.all(np.isfinite(q)) or np.max(np.abs(q - q1)) > 1e-2:
+        raise RuntimeError(f"lean loop did not track: final q {q}, target {q1}")
+    return wall
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="serial_nominal")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    scenario = load_scenario(args.scenario)
+    if scenario["robot"]["kind"] != "serial":
+        raise SystemExit("lean_loop: the lean loop is written for the serial arm")
+    print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+    lean, direct = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            lean.append(lean_loop(scenario))
+            direct.append(direct_runner.simulate(scenario, Path(tmp) / f"run{i}.mcap").wall_time_s)
+            print(f"run {i + 1}: lean loop {lean[-1]:.3f} s, direct runner with log {direct[-1]:.3f} s")
+    ratio = min(direct) / min(lean)
+    verdict = "met" if ratio <= 2.0 else "NOT met"
+    steps = int(round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"]))
+    print(f"{args.scenario}, {steps} steps: best lean {min(lean):.3f} s ({1e6 * min(lean) / steps:.0f} us/step), "
+          f"best direct with log {min(direct):.3f} s ({1e6 * min(direct) / steps:.0f} us/step); "
+          f"ratio {ratio:.2f}, target <= 2: {verdict}")
+    print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
