@@ -112,6 +112,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--allow-partial", action="store_true",
                    help="exit 0 on a truncated, corrupt or incomplete log too (what is missing is still said)")
+    p.add_argument("--animate", action="store_true", help="also draw the arm over time into OUT/animation.gif")
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -122,6 +123,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
     output_paths.check_out_dir(args.out)
     try:
         summary = write_run_outputs(args.out, None, None, figures=not args.no_figures, log_path=args.log)
+        if args.animate:
+            from ft_bringup.animation import write_animation  # noqa: PLC0415
+            from ft_bringup.run_record import load_run  # noqa: PLC0415
+
+            print(f"wrote {write_animation(load_run(args.log), Path(args.out) / 'animation.gif')}", file=sys.stderr)
     except RunLogError as exc:
         raise CliError(str(exc)) from None
     print(json.dumps(summary, indent=2))
@@ -187,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_optional(sub, "replay", "player", "republish a log on live topics, or re-run the supervisor on it")
     _add_optional(sub, "bench", "bench", "time the graph against bare rclpy round trips")
     _add_optional(sub, "campaign", "campaign", "run a grid or Monte Carlo campaign of scenarios on Dask")
+    _add_optional(sub, "animate", "animation", "draw the arm of a run log over time into a GIF or MP4")
     p = sub.add_parser("scenarios", help="list the shipped scenarios")
     p.set_defaults(func=lambda _a: print("\n".join(shipped_scenarios())) or EXIT_OK)
     return parser

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ft_bringup.paper_media import RECOVERING_VARIANTS, with_media, write_paper_media
 from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 SERIAL = ("serial_nominal", "serial_paper_gain1", "serial_paper_gain2", "serial_gain3", "serial_model_error_large")
@@ -77,7 +78,8 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
             print(f"ft run paper: {exc}", file=sys.stderr)
             return 2
         scenario["name"] = label
-        summary = run_scenario(scenario, out / label, runner, figures=figures and label == name, quiet=True)
+        summary = run_scenario(scenario, out / label, runner, quiet=True,
+                               figures=figures and (label == name or label in RECOVERING_VARIANTS))
         if summary is None:
             print(f"ft run paper: {label} failed", file=sys.stderr)
             return 1
@@ -86,7 +88,8 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
         _overlay_figures(out, summaries)
     rows = claims_table(summaries)
     (out / "paper_report.json").write_text(json.dumps({"claims": rows, "runs": summaries}, indent=2) + "\n")
-    md = render_markdown(rows, summaries, time.perf_counter() - t0, runner)
+    media = write_paper_media(out, summaries) if figures else ""
+    md = with_media(render_markdown(rows, summaries, time.perf_counter() - t0, runner), media)
     (out / "paper_report.md").write_text(md)
     print(md)
     return 0
