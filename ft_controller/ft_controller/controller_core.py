@@ -16,6 +16,12 @@ Integral term: e is integrated by the rectangle rule, int_k = int_{k-1} + e_k dt
 whenever the controlled set, the set of joints treated as locked or the recovery stage changes (when
 ``controller.reset_integral_on_switch``, the default): the old integral belongs to another robot and
 another reference. A joint treated as locked contributes nothing.
+
+Torque limits (``robot.torque_limits_nm``): the commanded acceleration is scaled so that every
+controlled joint stays within its limit (``torque_limits``); while it is scaled the integral is not
+advanced (conditional integration, no wind-up). ``saturated_steps`` counts the steps it was scaled.
+During a repositioning stage the serial arm's free joint is steered through the coupling
+(``coupling_control``).
 """
 
 from __future__ import annotations
@@ -26,7 +32,10 @@ from typing import Any
 
 import numpy as np
 
+from ft_controller.coupling_control import steering_command
 from ft_controller.gains import Gains, gains_from_config
+from ft_controller.torque_limits import limited_computed_torque
+from ft_msgs_py.codes import Stage
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
 from ft_sim.manipulator import Manipulator
@@ -37,7 +46,8 @@ class ControllerCore:
     """One controller: call ``compute`` once per step with sample k, desired k and mode k-1."""
 
     def __init__(self, model: Manipulator, gains: Gains, dt_s: float, locks_failed_joints: bool,
-                 reset_integral_on_switch: bool = True, distribution_epsilon: np.ndarray | None = None) -> None:
+                 reset_integral_on_switch: bool = True, distribution_epsilon: np.ndarray | None = None,
+                 torque_limits: np.ndarray | None = None) -> None:
         self.model = model
         self.gains = gains
         self.dt_s = dt_s
@@ -47,6 +57,8 @@ class ControllerCore:
         # the homogeneous term's epsilon (five-bar, eq. 3); None = no secondary criterion (the paper's case)
         self._distribute_kw = {} if distribution_epsilon is None else {"epsilon": np.asarray(distribution_epsilon)}
         self.integral = np.zeros(self.n)
+        self.torque_limits = None if torque_limits is None else np.asarray(torque_limits, dtype=float)
+        self.saturated_steps = 0
         self._signature: tuple | None = None
         self.integral_resets: list[int] = []
         # per controlled set and gains object: the controlled indices and the gains on them
@@ -70,6 +82,8 @@ class ControllerCore:
             return np.zeros(self.n)
         if mode.detected_step >= 0 and desired.step <= mode.detected_step + 1:
             desired = replace(desired, position=q.copy(), velocity=qd.copy(), acceleration=np.zeros(self.n))
+        if mode.stage == Stage.REPOSITION and self.locks_failed_joints:
+            return self._steer(sample, desired, mode)
         failed = mode.failed.nonzero()[0]
         locked = {int(j): float(q[j]) for j in failed} if self.locks_failed_joints else {}
         controlled = tuple(mode.active.nonzero()[0].tolist())
@@ -85,9 +99,31 @@ class ControllerCore:
         self.integral[idx] += e * self.dt_s
         accel = desired.acceleration[idx] + kv * e_dot + kp * e + ki * self.integral[idx]
         m_c, h_c = self.model.controlled_dynamics(q, qd, controlled, locked)
-        tau_c = m_c @ accel + h_c
+        if self.torque_limits is not None and self.locks_failed_joints:
+            tau_c, scale = limited_computed_torque(m_c, accel, h_c, self.torque_limits[idx])
+            if scale < 1.0:
+                self.integral[idx] -= e * self.dt_s
+                self.saturated_steps += 1
+        else:
+            tau_c = m_c @ accel + h_c
         tau = self.model.distribute(tau_c, q, controlled, mode.weights, **self._distribute_kw)
         tau[failed] = 0.0
+        if self.torque_limits is not None and not self.locks_failed_joints:
+            np.clip(tau, -self.torque_limits, self.torque_limits, out=tau)
+        return tau
+
+
+    def _steer(self, sample: JointSample, desired: DesiredState, mode: SupervisorOutput) -> np.ndarray:
+        """Repositioning (serial): the failed joint whose brake is released is steered through the
+        coupling (``coupling_control``); a failed joint still braked counts as locked."""
+        q, qd = sample.position, sample.velocity
+        passive = int(np.flatnonzero(mode.failed & ~mode.brake)[0])
+        self._signature = ("reposition",)  # the next stage resets the integral (and records it)
+        self.integral[:] = 0.0
+        m, h = self.model.controlled_dynamics(q, qd, tuple(range(self.n)), {})
+        tau = steering_command(m, h, passive, q, qd, desired.position, desired.velocity, desired.acceleration,
+                               self.gains.kv, self.gains.kp, self.torque_limits)
+        tau[mode.failed] = 0.0
         return tau
 
 
@@ -104,4 +140,5 @@ def build_controller_core(scenario: Mapping[str, Any]) -> ControllerCore:
         locks_failed_joints=robot["kind"] == "serial",
         reset_integral_on_switch=ctl["reset_integral_on_switch"],
         distribution_epsilon=ctl["distribution_epsilon_nm"] if robot["kind"] == "fivebar" else None,
+        torque_limits=robot["torque_limits_nm"],
     )

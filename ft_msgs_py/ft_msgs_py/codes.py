@@ -18,6 +18,7 @@ class Stage(IntEnum):
     RECOVERY = 3  # stage III: recovery polynomial back onto the path
     DEGRADED = 4  # after stage III: the disabled robot follows the original end-effector path
     SAFE_STOP = 5  # every joint braked (lost peer, invalid command, no recovery possible)
+    REPOSITION = 6  # serial: brake released, the failed joint steered through the coupling to a new lock angle
 
 
 class ActuatorHealth(IntEnum):
@@ -45,6 +46,8 @@ class Event(IntEnum):
     SAFE_STOP = 11
     RUN_END = 12  # the last step was answered: which runner, and the lockstep loop's wall time
     FOREIGN_MESSAGE = 40  # a message not from the graph's own node was rejected (ft_msgs_py.foreign)
+    REPOSITION_START = 13  # serial: brake released, steering the failed joint to its target lock angle
+    REPOSITION_END = 14  # serial: the steering ended, brake engaged again
 
 
 class Strategy(IntEnum):
@@ -52,6 +55,7 @@ class Strategy(IntEnum):
 
     FAILURE_POINT = 0  # A -> B -> A': back to the point of failure, the rest of the path delayed
     REJOIN = 1  # A -> B -> C: onto a later point of the original path, on the original clock
+    REPOSITION = 2  # serial: steer the failed joint to a lock angle that keeps the path feasible, then A'
 
     @classmethod
     def from_name(cls, name: str) -> Strategy:

@@ -146,7 +146,18 @@ SCHEMA: dict[str, Any] = {
         "latency_s": F("float", 0.2, check=_nonneg),
     },
     "recovery": {
-        "strategy": F("str", "failure_point", choices=("failure_point", "rejoin")),
+        "strategy": F("str", "failure_point", choices=("failure_point", "rejoin", "reposition")),
+        # serial: follow (x, y, phi) 'pose', (x, y) 'position', or 'auto': the pose where feasible
+        "task": F("str", "auto", choices=("pose", "position", "auto")),
+        # the recovery polynomial's longest duration when stretched for robot.torque_limits_nm [s]
+        "max_recovery_s": F("float", 2.0, check=_positive),
+        # strategy reposition: longest steering of the failed joint [s], the reach margin the new lock
+        # angle must leave along the rest of the path [m], the weakest coupling accepted [-]
+        "reposition_max_s": F("float", 1.5, check=_positive),
+        "reposition_margin_m": F("float", 0.05, check=_nonneg),
+        "min_coupling": F("float", 0.05, check=_positive),
+        # strategy reposition: if no lock angle keeps the path from the failure point, rejoin later
+        "reposition_rejoin": F("bool", True),
         "emergency_s": F("float", 0.1, check=_positive),
         "recovery_s": F("float", 0.5, check=_positive),
         "rejoin_lead_s": F("float", 0.0, check=_nonneg),
@@ -461,6 +472,9 @@ def _cross_checks(s: dict[str, Any], source: str) -> None:
                 raise ScenarioError(
                     f"{source}: controller.gains.{key}: needs {n} values or one (got {gains[key]!r})"
                 )
+    if s["recovery"]["strategy"] == "reposition" and robot["kind"] != "serial":
+        raise ScenarioError(f"{source}: recovery.strategy: 'reposition' steers a failed serial joint "
+                            f"(got it for a {robot['kind']} robot)")
     duration = run_duration_s(s)
     if s["run"]["duration_s"] is None:
         s["run"]["duration_s"] = duration
@@ -482,14 +496,20 @@ def _cross_checks(s: dict[str, Any], source: str) -> None:
 
 def run_duration_s(s: Mapping[str, Any]) -> float:
     """The run's duration: as given, else the trajectory's, plus (failure_point) the time the recovery
-    delays the rest of the path: per failure, detection latency + emergency + recovery."""
+    delays the rest of the path: per failure, detection latency + emergency + recovery (the longest
+    stretched recovery with torque limits); reposition adds its longest steering and a second emergency."""
     given = s["run"]["duration_s"]
     if given is not None:
         return float(given)
     duration = float(s["trajectory"]["duration_s"])
-    if s["recovery"]["strategy"] == "failure_point":
-        rec = s["recovery"]
-        delay = s["detection"]["latency_s"] + rec["emergency_s"] + rec["recovery_s"]
+    rec = s["recovery"]
+    if rec["strategy"] in ("failure_point", "reposition"):
+        recovery = rec["recovery_s"]
+        if s["robot"].get("torque_limits_nm") is not None:
+            recovery = max(recovery, rec["max_recovery_s"])
+        delay = s["detection"]["latency_s"] + rec["emergency_s"] + recovery
+        if rec["strategy"] == "reposition":
+            delay += rec["emergency_s"] + rec["reposition_max_s"]
         duration += delay * len(s.get("faults") or [])
     return duration
 

@@ -137,6 +137,15 @@ class SerialPlant:
         if not self.locked[joint]:
             self._lock(np.array([joint]), self.step_index)
 
+    def release(self, joint: int) -> None:
+        """Release the brake's lock of ``joint``: it swings free again from rest (qd_j = 0)."""
+        if self.locked[joint]:
+            self.locked[joint] = False
+            self.qd[joint] = 0.0
+            self.braked[joint] = False
+            self.events.append((self.step_index, "joint_released", int(joint)))
+            self._set_active()
+
     # --- stepping -----------------------------------------------------------------------
     def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray) -> None:
         """Advance one control period with torque ``tau_cmd`` [N m] held and brakes ``brake_cmd`` (bool).

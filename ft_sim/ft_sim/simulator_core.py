@@ -94,6 +94,10 @@ class SimulatorCore:
         if self.safe_stopped:
             self.step_index += 1
             return
+        released = self.plant.locked & ~mode.brake & ~mode.lock
+        if released.any():  # repositioning: the supervisor released the brake of a locked joint
+            for j in np.flatnonzero(released):
+                self.plant.release(int(j))
         for j in np.flatnonzero(mode.lock & ~self.plant.locked):
             speed = float(abs(self.plant.qd[j]))
             self.plant.force_lock(int(j))

@@ -24,9 +24,12 @@ from typing import Any
 
 import numpy as np
 
+from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
-from ft_supervisor.planner_kinematics import PlannerKinematics, build_planner_kinematics
+from ft_supervisor.planner_kinematics import PlannerKinematics, build_planner_kinematics, track_task
+from ft_supervisor.recovery_plan import RecoveryPlanner, build_recovery_planner
+from ft_supervisor.serial_recovery import Cycle, constant_target, target_function
 from ft_supervisor.trajectories import QuinticSegment
 
 EMERGENCY_REFERENCES = ("hold", "decelerate")
@@ -35,7 +38,9 @@ EMERGENCY_REFERENCES = ("hold", "decelerate")
 class PlannerCore:
     """One planner per run. ``path(tau)`` is the original end-effector path (also used by reports)."""
 
-    def __init__(self, kinematics: PlannerKinematics, dt_s: float, emergency_reference: str = "hold") -> None:
+    def __init__(self, kinematics: PlannerKinematics, dt_s: float, emergency_reference: str = "hold",
+                 recovery: RecoveryPlanner | None = None, strategy: Strategy = Strategy.FAILURE_POINT,
+                 emergency_steps: int = 0) -> None:
         if emergency_reference not in EMERGENCY_REFERENCES:
             raise ValueError(f"recovery.emergency_reference: one of {EMERGENCY_REFERENCES} "
                              f"(got {emergency_reference!r})")
@@ -54,6 +59,11 @@ class PlannerCore:
         self.problem = ""  # why the planner could not follow the path (empty while it can)
         self._ref_tau = float("nan")
         self._ref: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        # serial arm: the same plans as the supervisor's (ft_supervisor.recovery_plan)
+        self.recovery = recovery
+        self.strategy = strategy
+        self.emergency_steps = emergency_steps
+        self._cycle: Cycle | None = None
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
@@ -83,6 +93,8 @@ class PlannerCore:
             self._last = q
             return self._out(step, q, qd, qdd, controlled, tau)
         k_d, k_e, k_r = mode.detected_step, mode.emergency_end_step, mode.recovery_end_step
+        if self.recovery is not None:
+            return self._serial_after_detection(step, sample, mode, controlled, locked)
         if step < k_e:
             if self._hold_for != k_d:
                 self._plan_emergency(step, sample, k_e)
@@ -117,6 +129,73 @@ class PlannerCore:
             q, qd, qdd = self.kin.track(pose, vel, acc, idx, locked, self._last)
         except ValueError as exc:
             return self._hold_reference(step, sample, controlled, locked, k_d, str(exc))
+        self._last = q
+        return self._out(step, q, qd, qdd, controlled, tau)
+
+    def _emergency(self, step: int, sample: JointSample, key: tuple[int, int], k_e: int, controlled: np.ndarray,
+                   locked: dict[int, float], tau: float) -> DesiredState:
+        """Stage II reference (``recovery.emergency_reference``), planned at the stage's first step."""
+        if self._hold_for != key:
+            self._plan_emergency(step, sample, k_e)
+            self._hold_for = key
+        if self._stop is not None:
+            q, qd, qdd = self._stop.evaluate(step * self.dt_s)
+            q, qd, qdd = q.copy(), qd.copy(), qdd.copy()
+        else:
+            q, qd, qdd = self._hold.copy(), np.zeros(self.n), np.zeros(self.n)
+        for j, a in locked.items():
+            q[j], qd[j], qdd[j] = a, 0.0, 0.0
+        return self._out(step, q, qd, qdd, controlled, tau)
+
+    def _serial_after_detection(self, step: int, sample: JointSample, mode: SupervisorOutput,
+                                controlled: np.ndarray, locked: dict[int, float]) -> DesiredState:
+        """Stages II, III (and a repositioning) of the serial arm by the supervisor's plan, which the
+        planner makes itself from the same sample (``recovery_plan``)."""
+        cyc = self._cycle
+        if cyc is None or cyc.detected_step != mode.detected_step:
+            cyc = self._cycle = Cycle(mode.detected_step, mode.emergency_end_step,
+                                      target_function(self.strategy, mode.target_path_time_s, mode.recovery_end_step,
+                                                      self.dt_s, self.kin.duration_s))
+        t = step * self.dt_s
+        while True:
+            if step < cyc.emergency_end_step:
+                return self._emergency(step, sample, (cyc.detected_step, cyc.emergency_end_step),
+                                       cyc.emergency_end_step, controlled, locked, mode.target_path_time_s)
+            plan = cyc.plan
+            if plan is None or plan.start_step != cyc.emergency_end_step:
+                plan = cyc.plan = self.recovery.plan(sample, mode.failed, mode.active, cyc.emergency_end_step,
+                                                     cyc.target_for, allow_reposition=not cyc.repositioned,
+                                                     tasks=cyc.tasks)
+            if plan.kind != "reposition" or step <= plan.end_step:
+                break
+            cyc.repositioned = True  # the brake engages at the plan's end: a second emergency stage
+            cyc.tasks = (plan.reposition.task,)
+            cyc.target_for = constant_target(plan.target_path_time_s)
+            cyc.emergency_end_step = plan.end_step + self.emergency_steps
+        if plan.kind == "refuse":
+            return self._hold_reference(step, sample, controlled, locked, cyc.detected_step, plan.problem)
+        if plan.kind == "reposition":
+            rep = plan.reposition
+            q = rep.hold.copy()
+            qd, qdd = np.zeros(self.n), np.zeros(self.n)
+            q[rep.joint], qd[rep.joint], qdd[rep.joint] = (float(x[0]) for x in rep.segment.evaluate(t))
+            self._last = q
+            return self._out(step, q, qd, qdd, controlled, plan.target_path_time_s)
+        if step < plan.end_step:
+            p, v, a = plan.segment.evaluate(t)
+            q = sample.position.copy()
+            qd, qdd = np.zeros(self.n), np.zeros(self.n)
+            q[plan.idx], qd[plan.idx], qdd[plan.idx] = p, v, a
+            for j, ang in locked.items():
+                q[j] = ang
+            self._last = q
+            return self._out(step, q, qd, qdd, controlled, plan.target_path_time_s)
+        tau = t - plan.path_time_offset_s
+        pose, vel, acc = self._reference(tau)
+        try:
+            q, qd, qdd = track_task(self.kin, pose, vel, acc, plan.idx, locked, self._last, plan.task)
+        except ValueError as exc:
+            return self._hold_reference(step, sample, controlled, locked, cyc.detected_step, str(exc))
         self._last = q
         return self._out(step, q, qd, qdd, controlled, tau)
 
@@ -173,5 +252,8 @@ class PlannerCore:
 
 def build_planner_core(scenario: Mapping[str, Any]) -> PlannerCore:
     """The planner of a validated scenario."""
-    return PlannerCore(build_planner_kinematics(scenario), scenario["run"]["dt_s"],
-                       scenario["recovery"]["emergency_reference"])
+    kin = build_planner_kinematics(scenario)
+    rec, dt = scenario["recovery"], scenario["run"]["dt_s"]
+    return PlannerCore(kin, dt, rec["emergency_reference"], recovery=build_recovery_planner(scenario, kin),
+                       strategy=Strategy.from_name(rec["strategy"]),
+                       emergency_steps=int(round(rec["emergency_s"] / dt)))

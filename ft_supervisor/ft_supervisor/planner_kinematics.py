@@ -14,6 +14,7 @@ import numpy as np
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_sim.robots import nominal_endpoints
 from ft_supervisor.planar_kinematics import LockedChain, PlanarChain
+from ft_supervisor.position_ik import position_ik_derivatives
 from ft_supervisor.trajectories import Poly456Trajectory
 
 
@@ -33,8 +34,18 @@ class PlannerKinematics(Protocol):
 PATH_CHECK_PERIOD_S = 0.01
 
 
+def track_task(kin: PlannerKinematics, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray,
+               controlled: Sequence[int], locked: Mapping[int, float], q_guess: np.ndarray,
+               task: str = "pose") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``kin.track`` for the task 'pose' (x, y, phi) or 'position' (x, y; serial arm only)."""
+    if task == "pose":
+        return kin.track(pose, vel, acc, controlled, locked, q_guess)
+    return kin.track(pose, vel, acc, controlled, locked, q_guess, task=task)
+
+
 def check_path(kin: PlannerKinematics, tau_from: float, tau_to: float, controlled: Sequence[int],
-               locked: Mapping[int, float], q_guess: np.ndarray, max_condition: float = np.inf) -> str | None:
+               locked: Mapping[int, float], q_guess: np.ndarray, max_condition: float = np.inf,
+               task: str = "pose") -> str | None:
     """Whether the robot as it is now (locked joints, controlled set) can follow the original path from
     path time ``tau_from`` to ``tau_to`` [s], checked every 10 ms by the same inverse kinematics the planner
     uses and, where the kinematics reports one (``condition(q, controlled)``: the five-bar's active set),
@@ -45,9 +56,10 @@ def check_path(kin: PlannerKinematics, tau_from: float, tau_to: float, controlle
     for tau in np.linspace(tau_from, tau_to, count + 1):
         pose, vel, acc = kin.path(float(tau))
         try:
-            q, _, _ = kin.track(pose, vel, acc, controlled, locked, q)
+            q, _, _ = track_task(kin, pose, vel, acc, controlled, locked, q, task)
         except ValueError as exc:  # IKError is a ValueError
-            return f"path point at path time {tau:.3f} s unreachable for the reconfigured robot: {exc}"
+            return (f"path point at path time {tau:.3f} s unreachable for the reconfigured robot "
+                    f"({task} task): {exc}")
         if condition is not None:
             cond = condition(q, tuple(controlled))
             if not cond <= max_condition:
@@ -96,13 +108,19 @@ class SerialPlannerKinematics:
         return self._locked_chain
 
     def track(self, pose: np.ndarray, vel: np.ndarray, acc: np.ndarray, controlled: Sequence[int],
-              locked: Mapping[int, float], q_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              locked: Mapping[int, float], q_guess: np.ndarray, task: str = "pose"
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint (q, qd, qdd) following the tip reference: the full pose (closed form), or with
+        ``task='position'`` its (x, y) only (``position_ik``: the posture nearest ``q_guess``)."""
         if not locked:
             raise ValueError("serial robot: path tracking by inverse kinematics needs a locked joint "
                              "(the healthy 4R is redundant)")
         lc = self._chain_for(locked)
         free = list(lc.free)
-        qf, qfd, qfdd = lc.ik_derivatives(pose, vel, acc, q_guess[free])
+        if task == "pose":
+            qf, qfd, qfdd = lc.ik_derivatives(pose, vel, acc, q_guess[free])
+        else:
+            qf, qfd, qfdd = position_ik_derivatives(lc, pose, vel, acc, q_guess[free])
         q = lc.full(qf)
         qd = np.zeros(self.n)
         qdd = np.zeros(self.n)

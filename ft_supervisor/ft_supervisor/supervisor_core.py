@@ -53,6 +53,7 @@ class SupervisorCore:
         min_condition: float = 1e6,
         trajectory_end_s: float = 10.0,
         kinematics: Any = None,
+        serial_stages: Any = None,
     ) -> None:
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
@@ -66,6 +67,8 @@ class SupervisorCore:
         self.min_condition = min_condition
         self.trajectory_end_s = trajectory_end_s
         self.kinematics = kinematics
+        # serial arm: task choice, stretched recovery, repositioning (ft_supervisor.serial_recovery)
+        self.serial_stages = serial_stages
         self.mode = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._initial = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._events: list[dict[str, Any]] = []
@@ -84,6 +87,8 @@ class SupervisorCore:
         if self.kind == "fivebar" and self.model is not None:
             cond = self.model.active_set_condition(sample.position, tuple(int(i) for i in np.flatnonzero(mode.active)))
             out["active_set_condition"] = f"{cond:.6g}"
+        if self.serial_stages is not None:
+            out.update(self.serial_stages.diagnostics_values(mode))
         return out
 
     def diagnostics_due(self, mode: SupervisorOutput, period_steps: int) -> bool:
@@ -152,7 +157,7 @@ class SupervisorCore:
         t_f = det.failure_step * self.dt_s
         t_r = m.recovery_end_step * self.dt_s
         offset_prev = m.path_time_offset_s
-        if m.strategy == Strategy.FAILURE_POINT:
+        if m.strategy in (Strategy.FAILURE_POINT, Strategy.REPOSITION):
             tau_target = min(t_f - offset_prev, self.trajectory_end_s)
         else:
             tau_target = min(t_r + self.rejoin_lead_s - offset_prev, self.trajectory_end_s)
@@ -204,6 +209,9 @@ class SupervisorCore:
     def _advance_stage(self, m: SupervisorOutput, k: int, sample: JointSample) -> None:
         if m.detected_step < 0:
             return
+        if self.serial_stages is not None:
+            self.serial_stages.advance(self, m, k, sample)
+            return
         if k == m.emergency_end_step:
             self._event(k, Event.EMERGENCY_END)
             if self.kind == "serial":
@@ -252,6 +260,15 @@ def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
     detector = LatencyDetector(len(names), int(round(det["latency_s"] / dt)))
     active = np.array([j in scenario["trajectory"]["joints"] for j in names])
     model = None
+    kinematics = build_planner_kinematics(scenario)
+    stages = None
+    if robot["kind"] == "serial":
+        from ft_supervisor.recovery_plan import build_recovery_planner  # noqa: PLC0415
+        from ft_supervisor.serial_recovery import SerialRecoveryStages  # noqa: PLC0415
+
+        stages = SerialRecoveryStages(build_recovery_planner(scenario, kinematics),
+                                      Strategy.from_name(rec["strategy"]), int(round(rec["emergency_s"] / dt)),
+                                      int(round(rec["recovery_s"] / dt)), dt, scenario["trajectory"]["duration_s"])
     if robot["kind"] == "fivebar":
         from ft_sim.robots import build_manipulator  # noqa: PLC0415
 
@@ -269,5 +286,6 @@ def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
         model=model,
         min_condition=rec["min_active_set_condition"],
         trajectory_end_s=scenario["trajectory"]["duration_s"],
-        kinematics=build_planner_kinematics(scenario),
+        kinematics=kinematics,
+        serial_stages=stages,
     )

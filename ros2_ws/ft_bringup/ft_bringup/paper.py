@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ft_bringup.paper_media import RECOVERING_VARIANTS, with_media, write_paper_media
+from ft_bringup.strategy_report import limits_plan, strategy_plan, strategy_section
 from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 SERIAL = ("serial_nominal", "serial_paper_gain1", "serial_paper_gain2", "serial_gain3", "serial_model_error_large")
@@ -69,7 +70,11 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
         for lat in LATENCY_SWEEP_S if base.startswith("serial_paper") else LATENCY_SWEEP_S[:1]:
             plan.append((f"{base}_latency{int(lat * 1000)}ms", base, [*overrides, f"detection.latency_s={lat}"]))
     plan.append(("serial_gain3_no_failure", "serial_gain3", [*overrides, "faults=[]"]))
-    for i, (label, name, sets) in enumerate(plan, 1):
+    plan += strategy_plan(list(overrides))  # the serial strategies beyond the paper (strategy_report)
+    i = 0
+    while i < len(plan):
+        label, name, sets = plan[i]
+        i += 1
         if not quiet:
             print(f"[{i}/{len(plan)}] {label}", file=sys.stderr, flush=True)
         try:
@@ -84,12 +89,15 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
             print(f"ft run paper: {label} failed", file=sys.stderr)
             return 1
         summaries[label] = summary
+        if label == "serial_nominal":  # its peak torques set the limits of the torque-limited runs
+            plan += limits_plan(summary, list(overrides))
     if figures:
         _overlay_figures(out, summaries)
     rows = claims_table(summaries)
     (out / "paper_report.json").write_text(json.dumps({"claims": rows, "runs": summaries}, indent=2) + "\n")
     media = write_paper_media(out, summaries) if figures else ""
     md = with_media(render_markdown(rows, summaries, time.perf_counter() - t0, runner), media)
+    md += "\n".join(strategy_section(summaries)) + "\n"
     (out / "paper_report.md").write_text(md)
     print(md)
     return 0

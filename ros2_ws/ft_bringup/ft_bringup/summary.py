@@ -15,6 +15,8 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 - ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
   lasts the whole path).
 - A measure that has no finite value (e.g. the RMS after a recovery that never happened) is null.
+- ``recovery``: per failure the task, the (stretched) recovery duration and any repositioning;
+  the torque limits and the peak commands (``recovery_summary``).
 - ``success``: no safe stop, all values finite, both errors within the scenario's ``success`` bounds.
 """
 
@@ -24,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ft_bringup.recovery_summary import recovery_summary
 from ft_bringup.run_integrity import integrity_summary
 from ft_bringup.run_record import RunRecord
 from ft_supervisor.planner_core import build_planner_core
@@ -42,9 +45,12 @@ def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
             out[-1]["emergency_end"] = ev["time_s"]
         elif name == "RECOVERY_END" and out:
             out[-1]["recovery_end"] = ev["time_s"]
+            out[-1]["recovery_end_step"] = ev["step"]
     steps = rec.time_s.shape[0]
     for f in out:
-        k = f["detected_step"]
+        # the target and the offset as the recovery used them (a repositioning or a stretched recovery
+        # changes them after the detection)
+        k = f.get("recovery_end_step", f["detected_step"])
         if 0 <= k < steps:
             f["target_path_time_s"] = float(rec.mode_field("target_path_time_s")[k, 0])
             f["path_time_offset_s"] = float(rec.mode_field("path_time_offset_s")[k, 0])
@@ -60,7 +66,7 @@ def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.nd
         t_f = f["failure"]
         t_r = f["recovery_end"] if f["recovery_end"] is not None else np.inf
         during = (t >= t_f) & (t < t_r)
-        tau[during] = f["target_path_time_s"] if strategy == "failure_point" else t[during] - offset_prev
+        tau[during] = f["target_path_time_s"] if strategy != "rejoin" else t[during] - offset_prev
         after = t >= t_r
         tau[after] = t[after] - f["path_time_offset_s"]
         offset_prev = f["path_time_offset_s"]
@@ -140,6 +146,7 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         "max_abs_torque_nm": max_tau,
         "success": bool(success),
         "safe_stop": safe[0]["reason"] if safe else None,
+        "recovery": recovery_summary(rec),
         "steps": int(t.shape[0]),
         "complete": rec.complete,
         **integrity_summary(rec),

@@ -1,0 +1,65 @@
+"""The new serial recovery strategies give the same numbers in the graph (both layouts) as in the
+direct runner: a repositioning of the failed joint (then the relaxed position task), and a recovery
+stretched for torque limits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ft_bringup import graph_runner
+from ft_bringup.bag import decode, read_messages
+from ft_bringup.direct_runner import run_direct
+from ft_bringup.run_record import load_run
+from ft_msgs_py import topics as T
+from ft_msgs_py.convert import stamp_ns
+
+pytestmark = pytest.mark.graph
+
+CASES = {
+    # the paper's phi3 case after 200 ms of drift: reposition, then the position task; cut after recovery
+    "reposition": ["recovery.strategy=reposition", "run.duration_s=5.95"],
+    # a 2 s path, 20 ms detection, torque limits: the recovery is stretched (cut 0.24 s into it)
+    "torque_limits": ["trajectory.duration_s=2.0", "faults.0.time_s=0.94", "detection.latency_s=0.02",
+                      "robot.torque_limits_nm=[91.6,55.8,29.4,9.0]", "run.duration_s=1.3"],
+}
+
+
+def positions(mcap: Path, dt_ns: int) -> dict[int, np.ndarray]:
+    out: dict[int, np.ndarray] = {}
+    for m in read_messages(mcap, [T.JOINT_STATES]):
+        msg = decode(m.type_name, m.data)
+        out[stamp_ns(msg.header.stamp) // dt_ns] = np.asarray(msg.position)
+    return out
+
+
+def events(mcap: Path) -> list[tuple[str, int]]:
+    return [(e["event"], e["step"]) for e in load_run(mcap).events
+            if e.get("source") != "simulator" and e["event"] != "RUN_END"]
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path, case: str) -> None:
+    scenario = graph_api.load("serial_paper_gain1", CASES[case])
+    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    run_direct(scenario, tmp_path / "direct")
+    direct = positions(tmp_path / "direct" / "run.mcap", dt_ns)
+    direct_events = events(tmp_path / "direct" / "run.mcap")
+    names = [e for e, _ in direct_events]
+    if case == "reposition":
+        assert "REPOSITION_START" in names and "REPOSITION_END" in names and "SAFE_STOP" not in names
+    else:
+        starts = [e for e in load_run(tmp_path / "direct" / "run.mcap").events if e["event"] == "RECOVERY_START"]
+        assert starts and starts[0]["stretch"] > 1.0
+    for layout in ("separate", "composed"):
+        rc = graph_runner.run_graph(scenario, tmp_path / layout, processes=layout, write_outputs=False,
+                                    peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+        assert rc == 0, layout
+        graph = positions(tmp_path / layout / "run.mcap", dt_ns)
+        assert sorted(graph) == sorted(direct), layout
+        worst = max(float(np.max(np.abs(graph[k] - direct[k]))) for k in direct)
+        assert worst <= 1e-12, (layout, worst)
+        assert events(tmp_path / layout / "run.mcap") == direct_events, layout
