@@ -198,3 +198,17 @@ def test_ctrl_c_keeps_every_finished_row(tmp_path: Path) -> None:
     rows = read_results(tmp_path / "out" / "results.parquet")
     assert 10 <= done <= len(rows) < 100
     assert all(r["status"] == "ok" for r in rows)
+
+
+def test_an_existing_cluster_by_address(tmp_path: Path) -> None:
+    from dask.distributed import LocalCluster  # noqa: PLC0415
+
+    spec = write_spec(tmp_path, "base: serial_paper_gain1\nset: [run.duration_s=0.3, faults.0.time_s=0.1]\n"
+                                "axes:\n  faults.0.joint: [phi1, phi4]\n")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        assert main(["campaign", str(spec), "--out", str(tmp_path / "out"), "--scheduler", cluster.scheduler_address,
+                     "--quiet", "--no-figures"]) == 0
+    rows = read_results(tmp_path / "out" / "results.parquet")
+    assert [(r["faults.0.joint"], r["status"]) for r in rows] == [("phi1", "ok"), ("phi4", "ok")]
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "b"), "--scheduler", "tcp://127.0.0.1:1",
+                 "--workers", "2"]) == 2  # --workers belongs to a LocalCluster

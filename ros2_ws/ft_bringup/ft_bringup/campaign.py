@@ -139,7 +139,11 @@ def _start_client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]
     from dask.distributed import Client, LocalCluster  # noqa: PLC0415
 
     if scheduler is not None:
-        return Client(scheduler, timeout="20s"), None
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, ValueError, TypeError) as exc:  # unreachable, refused, or not an address
+            raise SpecError(f"--scheduler {scheduler}: cannot connect ({type(exc).__name__}: {exc})"
+                            .replace("\n", " ")) from None
     n = workers if workers is not None else (os.cpu_count() or 1)
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                            silence_logs=logging.ERROR)

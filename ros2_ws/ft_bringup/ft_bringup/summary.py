@@ -74,8 +74,11 @@ def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.nd
 
 
 def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
+    """Path pose at each path time; each distinct time computed once (a held or stopped reference
+    repeats one time over many steps)."""
     planner = build_planner_core(rec.scenario)
-    return np.array([planner.path(float(x))[0] for x in tau])
+    times, where = np.unique(tau, return_inverse=True)
+    return np.array([planner.path(float(x))[0] for x in times])[where.reshape(-1)]
 
 
 def nominal_twin_effort(scenario: dict[str, Any]) -> np.ndarray:
