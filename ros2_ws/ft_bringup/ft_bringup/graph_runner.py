@@ -120,7 +120,7 @@ class Monitor:
     as much CPU as a lockstep node, on a machine whose two cores the graph already fills.
     """
 
-    def __init__(self, domain_id: int, dt_s: float, num_steps: int, label: str) -> None:
+    def __init__(self, domain_id: int, dt_s: float, num_steps: int, label: str, pace: float = 0.0) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import String
 
@@ -137,6 +137,9 @@ class Monitor:
         self._next_print_s = 0.0
         self._last_print = (time.monotonic(), 0.0)
         self._first_clock: tuple[float, float] | None = None
+        from ft_bringup.rate_watch import RateWatch
+
+        self.watch = RateWatch(dt_s, pace) if pace > 0 else None  # a paced run: is it keeping real time?
         self.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, self._on_diag, T.STATUS_QOS)
         self.node.create_subscription(String, T.EVENTS, self._on_event, T.STATUS_QOS)
 
@@ -144,6 +147,8 @@ class Monitor:
         if t_ns > self.sim_time_ns:
             self.sim_time_ns = t_ns
             self.last_progress_wall = time.monotonic()
+            if self.watch is not None:
+                self.watch.update(t_ns * 1e-9, self.last_progress_wall)
 
     def _on_event(self, msg: Any) -> None:
         if '"RUN_END"' in msg.data:
@@ -177,8 +182,15 @@ class Monitor:
         self._last_print = (now, t)
         self._next_print_s = (int(t / PROGRESS_PERIOD_S + 1e-9) + 1) * PROGRESS_PERIOD_S
         total = self.num_steps * self.dt_s
-        print(f"{self.label}: t = {t:7.3f} / {total:.3f} s  {rate} steps/s  stage {self.stage}",
+        if self.watch is None:
+            print(f"{self.label}: t = {t:7.3f} / {total:.3f} s  {rate} steps/s  stage {self.stage}",
+                  file=out, flush=True)
+            return
+        print(f"{self.label}: t = {t:7.3f} / {total:.3f} s  {self.watch.line()}  stage {self.stage}",
               file=out, flush=True)
+        warning = self.watch.warning()
+        if warning is not None:
+            print(f"{self.label}: warning: {warning}", file=out, flush=True)
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
@@ -261,7 +273,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
 
         code, sim_rc, wall = _run_children(processes, graph_nodes, params, dom, graph_dir, dt, num_steps,
                                            label, echo, stop, on_started,
-                                           process_flags(intra_process, read_only_records))
+                                           process_flags(intra_process, read_only_records), pace=float(rate))
     if record and mcap_path.exists():
         code = _check_log(mcap_path, num_steps, sim_rc, code)
     timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
@@ -284,7 +296,7 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
                   dt: float, num_steps: int, label: str, echo: Any,
                   stop: node_common.StopRequest | None,
                   on_started: Callable[[process_tools.ProcessGroup], None] | None,
-                  composed_flags: Sequence[str] = ()) -> tuple[int, int | None, float]:
+                  composed_flags: Sequence[str] = (), pace: float = 0.0) -> tuple[int, int | None, float]:
     """Start, watch and stop the children; returns (code, simulator exit code, wall time [s])."""
     env = process_tools.graph_env(dom)
     own_stop = stop is None
@@ -297,7 +309,7 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     t0 = time.monotonic()
     main_name = COMPOSED_NAME if processes == "composed" else T.SIMULATOR_NODE
     try:
-        monitor = Monitor(dom, dt, num_steps, label)  # first, so that discovery finds it early
+        monitor = Monitor(dom, dt, num_steps, label, pace)  # first, so that discovery finds it early
         for name, argv in _children(processes, graph_nodes, params, composed_flags):
             group.start(name, argv)
         main = group.procs[main_name]
@@ -343,6 +355,9 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
             code = sim_rc if sim_rc > 0 else 1
         monitor.spin(0.1)
         monitor.progress()
+        if monitor.watch is not None and monitor.watch.windows:
+            print(f"{label}: real time: {monitor.watch.line()}, worst {1e3 * monitor.watch.worst_behind_s:.0f} ms "
+                  "behind", file=sys.stderr, flush=True)
     finally:
         if monitor is not None:
             monitor.close()
@@ -398,7 +413,9 @@ def add_launch_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", help="scenario name or YAML file")
     parser.add_argument("--domain-id", type=int, default=None, help="DDS domain (default: a free one)")
     parser.add_argument("--rate", type=float, default=1.0, help="pace: R x real time (default 1)")
-    parser.add_argument("--processes", choices=PROCESS_MODES, default="separate")
+    parser.add_argument("--processes", choices=PROCESS_MODES, default="composed",
+                        help="composed (default): all nodes in one process, which holds real time on a 2-core "
+                             "machine; separate: one process per node (measured at half real time there)")
     parser.add_argument("--out", default=None,
                         help="also record run.mcap (and the report) into this directory")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
