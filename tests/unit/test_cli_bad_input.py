@@ -141,6 +141,6 @@ def test_a_plant_safe_stop_fails_the_run(tmp_path: Path, capsys: pytest.CaptureF
 
 
 def test_a_supervisor_safe_stop_is_an_outcome_not_a_failure(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    code = cli.main(["run", "serial_paper_gain1", "--out", str(tmp_path), "--no-figures", "--quiet"])
+    code = cli.main(["run", "serial_paper_gain1", "--out", str(tmp_path), "--no-figures"])
     out = capsys.readouterr().out
     assert code == exit_codes.OK and '"success": false' in out and '"safe_stop": "' in out

@@ -11,7 +11,7 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ft_msgs_py.scenario import ScenarioError, dump_scenario, load_scenario, shipped_scenarios
@@ -41,7 +41,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--processes", choices=("separate", "composed"), default="separate",
                    help="graph runner: one OS process per node (default) or all in one process")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--print-report", action="store_true",
+                   help="'paper': also print the whole paper_report.md (default: a short table and its path)")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -52,7 +54,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         out = output_paths.check_out_dir(args.out or "runs/paper")
         return run_paper(out, runner=args.runner, overrides=args.overrides,
-                         figures=not args.no_figures, quiet=args.quiet)
+                         figures=not args.no_figures, quiet=args.quiet, print_report=args.print_report)
     if args.out is not None:
         output_paths.check_out_dir(args.out, create=False)
     scenario = load_scenario(args.scenario, args.overrides)
@@ -65,10 +67,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
                            figures=not args.no_figures, quiet=args.quiet)
     if summary is None:
         return EXIT_FAILED
-    print(json.dumps({k: summary[k] for k in ("scenario", "stages", "peak_ee_deviation_m",
-                                              "ee_rms_error_after_recovery_m", "final_ee_error_m", "success",
-                                              "safe_stop", "wall_time_s")}, indent=2))
-    print(f"wrote {out}/run.mcap, summary.json, scenario.yaml" + ("" if args.no_figures else ", figures/"))
+    if not args.quiet:
+        print(json.dumps({k: summary[k] for k in ("scenario", "stages", "peak_ee_deviation_m",
+                                                  "ee_rms_error_after_recovery_m", "final_ee_error_m", "success",
+                                                  "safe_stop", "wall_time_s")}, indent=2))
+        print(f"wrote {out}/run.mcap, summary.json, scenario.yaml" + ("" if args.no_figures else ", figures/"))
     failure = exit_codes.run_failure(summary)
     if failure:
         print(f"ft run: the run failed: {failure}", file=sys.stderr)
@@ -77,9 +80,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id: int | None = None,
-                 processes: str = "separate", figures: bool = True, quiet: bool = False) -> dict | None:
+                 processes: str = "separate", figures: bool = True, quiet: bool = False,
+                 progress: Callable[[int, int, str], None] | None = None) -> dict | None:
     """Run one scenario with either runner and write its outputs; returns the summary (None if the run
-    failed before producing a complete log)."""
+    failed before producing a complete log). ``progress``: the direct runner's (step, steps, stage)
+    callback (default: a line on stderr unless ``quiet``)."""
     from ft_bringup.report import write_run_outputs  # noqa: PLC0415
 
     out.mkdir(parents=True, exist_ok=True)
@@ -87,7 +92,9 @@ def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id
     if runner == "direct":
         from ft_bringup.direct_runner import run_direct_arrays, stderr_progress  # noqa: PLC0415
 
-        arrays = run_direct_arrays(scenario, out, None if quiet else stderr_progress(scenario["name"] or "run"))
+        if progress is None and not quiet:
+            progress = stderr_progress(scenario["name"] or "run")
+        arrays = run_direct_arrays(scenario, out, progress)
         return write_run_outputs(out, scenario, arrays.wall_time_s, runner, figures=figures,
                                  record=arrays.record(scenario, out / "run.mcap"))
     else:

@@ -57,8 +57,9 @@ def _outcome(s: dict[str, Any]) -> str:
 
 
 def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), figures: bool = True,
-              quiet: bool = False) -> int:
+              quiet: bool = False, print_report: bool = False) -> int:
     from ft_bringup.cli import run_scenario  # noqa: PLC0415
+    from ft_bringup.progress import ProgressBar  # noqa: PLC0415
 
     out.mkdir(parents=True, exist_ok=True)
     available = set(shipped_scenarios())
@@ -71,36 +72,55 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
             plan.append((f"{base}_latency{int(lat * 1000)}ms", base, [*overrides, f"detection.latency_s={lat}"]))
     plan.append(("serial_gain3_no_failure", "serial_gain3", [*overrides, "faults=[]"]))
     plan += strategy_plan(list(overrides))  # the serial strategies beyond the paper (strategy_report)
+    bar = ProgressBar(len(plan) + bool(figures), quiet)
     i = 0
     while i < len(plan):
         label, name, sets = plan[i]
         i += 1
-        if not quiet:
-            print(f"[{i}/{len(plan)}] {label}", file=sys.stderr, flush=True)
+        bar.total = len(plan) + bool(figures)  # the plan grows (limits_plan) while it runs
         try:
             scenario = load_scenario(name, sets)
         except ScenarioError as exc:
             print(f"ft run paper: {exc}", file=sys.stderr)
             return 2
         scenario["name"] = label
-        summary = run_scenario(scenario, out / label, runner, quiet=True,
+        bar.start(label, scenario["run"]["dt_s"])
+        summary = run_scenario(scenario, out / label, runner, quiet=True, progress=bar.sim,
                                figures=figures and (label == name or label in RECOVERING_VARIANTS))
         if summary is None:
+            bar.close()
             print(f"ft run paper: {label} failed", file=sys.stderr)
             return 1
         summaries[label] = summary
         if label == "serial_nominal":  # its peak torques set the limits of the torque-limited runs
             plan += limits_plan(summary, list(overrides))
     if figures:
+        bar.start("overlaid figures and animations")
         _overlay_figures(out, summaries)
     rows = claims_table(summaries)
     (out / "paper_report.json").write_text(json.dumps({"claims": rows, "runs": summaries}, indent=2) + "\n")
-    media = write_paper_media(out, summaries) if figures else ""
+    media = write_paper_media(out, summaries, lambda run: bar.note(f"animating {run}")) if figures else ""
+    bar.close()
     md = with_media(render_markdown(rows, summaries, time.perf_counter() - t0, runner), media)
     md += "\n".join(strategy_section(summaries)) + "\n"
     (out / "paper_report.md").write_text(md)
-    print(md)
+    if print_report:
+        print(md)
+    elif not quiet:
+        print(short_table(summaries, out / "paper_report.md", time.perf_counter() - t0))
     return 0
+
+
+def short_table(s: dict[str, dict[str, Any]], report: Path, wall: float) -> str:
+    """What ``ft run paper`` prints at the end: one line per run, and where the report is."""
+    width = max(len(n) for n in s)
+    lines = [f"{'run':<{width}}  outcome                 peak EE dev [m]  wall [s]"]
+    for name, r in s.items():
+        outcome = "safe stop" if r["safe_stop"] else ("recovers" if r["success"] else "misses the criterion")
+        lines.append(f"{name:<{width}}  {outcome:<22}  {_fmt(r['peak_ee_deviation_m'], '', 3):>15}  "
+                     f"{_fmt(r['wall_time_s'], '', 3):>8}")
+    lines.append(f"{len(s)} runs in {wall:.0f} s; the report (animations first): {report}")
+    return "\n".join(lines)
 
 
 def _overlay_figures(out: Path, summaries: dict[str, dict[str, Any]]) -> None:
