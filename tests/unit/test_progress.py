@@ -58,10 +58,13 @@ def test_ft_run_quiet_prints_nothing(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 def test_short_table_names_each_run_and_the_report() -> None:
     runs = {"serial_paper_gain1": {"safe_stop": "unreachable", "success": False, "peak_ee_deviation_m": 1.234,
-                                   "wall_time_s": 2.5},
+                                   "wall_time_s": 2.5, "stages": {"failure": 4.7}},
             "serial_paper_gain1_latency20ms": {"safe_stop": None, "success": True, "peak_ee_deviation_m": 0.0659,
-                                               "wall_time_s": 2.4}}
+                                               "wall_time_s": 2.4, "stages": {"failure": 4.7}},
+            "serial_nominal": {"safe_stop": None, "success": True, "peak_ee_deviation_m": 1e-4,
+                               "wall_time_s": 2.0, "stages": {"failure": None}}}
     text = short_table(runs, Path("runs/paper/paper_report.md"), 40.0)
     lines = text.splitlines()
-    assert len(lines) == 4 and "safe stop" in lines[1] and "recovers" in lines[2] and "0.0659" in lines[2]
-    assert lines[-1] == "2 runs in 40 s; the report (animations first): runs/paper/paper_report.md"
+    assert len(lines) == 5 and "safe stop" in lines[1] and "recovers" in lines[2] and "0.0659" in lines[2]
+    assert "ok (no failure)" in lines[3]
+    assert lines[-1] == "3 runs in 40 s; the report (animations first): runs/paper/paper_report.md"

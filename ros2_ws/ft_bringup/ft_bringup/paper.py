@@ -116,7 +116,9 @@ def short_table(s: dict[str, dict[str, Any]], report: Path, wall: float) -> str:
     width = max(len(n) for n in s)
     lines = [f"{'run':<{width}}  outcome                 peak EE dev [m]  wall [s]"]
     for name, r in s.items():
-        outcome = "safe stop" if r["safe_stop"] else ("recovers" if r["success"] else "misses the criterion")
+        failed = (r.get("stages") or {}).get("failure") is not None
+        outcome = ("safe stop" if r["safe_stop"] else "misses the criterion" if not r["success"]
+                   else "recovers" if failed else "ok (no failure)")
         lines.append(f"{name:<{width}}  {outcome:<22}  {_fmt(r['peak_ee_deviation_m'], '', 3):>15}  "
                      f"{_fmt(r['wall_time_s'], '', 3):>8}")
     lines.append(f"{len(s)} runs in {wall:.0f} s; the report (animations first): {report}")
