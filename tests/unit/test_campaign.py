@@ -212,3 +212,10 @@ def test_an_existing_cluster_by_address(tmp_path: Path) -> None:
     assert [(r["faults.0.joint"], r["status"]) for r in rows] == [("phi1", "ok"), ("phi4", "ok")]
     assert main(["campaign", str(spec), "--out", str(tmp_path / "b"), "--scheduler", "tcp://127.0.0.1:1",
                  "--workers", "2"]) == 2  # --workers belongs to a LocalCluster
+
+
+def test_results_with_mixed_value_types_are_saved(tmp_path: Path) -> None:
+    rows = [{"index": 1, "x": 0.5, "y": "a"}, {"index": 0, "x": 1, "y": 2, "z": None}]
+    write_results(rows, tmp_path / "r.parquet")
+    assert read_results(tmp_path / "r.parquet") == [{"index": 0, "x": 1.0, "y": "2", "z": None},
+                                                    {"index": 1, "x": 0.5, "y": "a", "z": None}]

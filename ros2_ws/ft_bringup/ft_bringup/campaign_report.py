@@ -39,7 +39,14 @@ def write_results(rows: Sequence[dict[str, Any]], path: Path) -> None:
     names: dict[str, None] = {}
     for r in ordered:
         names.update(dict.fromkeys(r))
-    table = pa.Table.from_pylist([{k: r.get(k) for k in names} for r in ordered])
+    columns = {}
+    for name in names:
+        values = [r.get(name) for r in ordered]
+        try:
+            columns[name] = pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):  # mixed types: as text
+            columns[name] = pa.array([None if v is None else str(v) for v in values])
+    table = pa.table(columns)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     os.close(fd)
     try:
