@@ -113,12 +113,18 @@ def resolve_spec_path(name_or_path: str) -> Path:
 
 def point_id(scenario: Mapping[str, Any]) -> str:
     """SHA-256 (hex) of a filled scenario as canonical JSON."""
-    text = json.dumps(_plain(scenario), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(scenario, sort_keys=True, separators=(",", ":"))  # filled scenarios are plain JSON
     return hashlib.sha256(text.encode()).hexdigest()
 
 
 def override_item(key: str, value: Any) -> str:
     """``key=value`` with the value as YAML that reads back to exactly ``value`` (floats included)."""
+    if type(value) is float and math.isfinite(value):  # the common case, without a YAML dump
+        text = repr(value)
+        mantissa, _, exponent = text.partition("e")
+        if exponent and "." not in mantissa:  # YAML 1.1 reads 1e-05 as a string, 1.0e-05 as a float
+            text = f"{mantissa}.0e{exponent}"
+        return f"{key}={text}"
     text = yaml.safe_dump(_plain(value), default_flow_style=True, width=1 << 30).strip()
     if text.endswith("\n..."):
         text = text[:-4].strip()
