@@ -36,6 +36,7 @@ from ft_controller.coupling_control import steering_command
 from ft_controller.gains import Gains, gains_from_config
 from ft_controller.torque_limits import limited_computed_torque
 from ft_msgs_py.codes import Stage
+from ft_controller.partial_compensation import compensate, distribution_weights
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
 from ft_sim.manipulator import Manipulator
@@ -106,7 +107,9 @@ class ControllerCore:
                 self.saturated_steps += 1
         else:
             tau_c = m_c @ accel + h_c
-        tau = self.model.distribute(tau_c, q, controlled, mode.weights, **self._distribute_kw)
+        # weights = each actuator's estimated effectiveness; partial failures compensated
+        tau = self.model.distribute(tau_c, q, controlled, distribution_weights(mode.weights), **self._distribute_kw)
+        tau = compensate(tau, mode.weights, self.torque_limits)
         tau[failed] = 0.0
         if self.torque_limits is not None and not self.locks_failed_joints:
             np.clip(tau, -self.torque_limits, self.torque_limits, out=tau)

@@ -52,7 +52,7 @@ CONTRACT: dict[str, Endpoints] = {
         (T.COMMANDS, T.SUPERVISOR_MODE, T.DESIRED_STATE),
     ),
     T.CONTROLLER_NODE: Endpoints((T.COMMANDS, T.EVENTS), (T.JOINT_STATES, T.DESIRED_STATE, T.SUPERVISOR_MODE)),
-    T.SUPERVISOR_NODE: Endpoints((T.SUPERVISOR_MODE, T.DIAGNOSTICS, T.EVENTS),
+    T.SUPERVISOR_NODE: Endpoints((T.SUPERVISOR_MODE, T.DIAGNOSTICS, T.EVENTS, T.RESIDUALS),
                                  (T.JOINT_STATES, T.FAULT_TRUTH, T.COMMANDS)),
     T.PLANNER_NODE: Endpoints((T.DESIRED_STATE, T.EVENTS), (T.JOINT_STATES, T.SUPERVISOR_MODE)),
     T.RECORDER_NODE: Endpoints((), tuple(t.name for t in T.TOPICS)),
@@ -74,9 +74,18 @@ def check_graph_nodes(graph_nodes: Iterable[str]) -> list[str]:
     return names
 
 
-def subscribers_of(topic: str, graph_nodes: Iterable[str]) -> int:
+def subscriptions(node: str, scenario: Mapping[str, Any] | None = None) -> tuple[str, ...]:
+    """The topics ``node`` subscribes to in a run of ``scenario``: the supervisor reads the fault truth
+    only with the latency detector (``detection.method: latency``, the default without a scenario)."""
+    subs = CONTRACT[node].subscribes
+    if node == T.SUPERVISOR_NODE and scenario is not None and scenario["detection"]["method"] != "latency":
+        subs = tuple(t for t in subs if t != T.FAULT_TRUTH)
+    return subs
+
+
+def subscribers_of(topic: str, graph_nodes: Iterable[str], scenario: Mapping[str, Any] | None = None) -> int:
     """How many nodes of the graph subscribe to ``topic``."""
-    return sum(1 for n in graph_nodes if topic in CONTRACT[n].subscribes)
+    return sum(1 for n in graph_nodes if topic in subscriptions(n, scenario))
 
 
 def publishers_of(topic: str, graph_nodes: Iterable[str]) -> int:
@@ -84,9 +93,9 @@ def publishers_of(topic: str, graph_nodes: Iterable[str]) -> int:
     return sum(1 for n in graph_nodes if topic in CONTRACT[n].publishes)
 
 
-def expected_subscribers(topic: str, graph_nodes: Iterable[str]) -> int:
+def expected_subscribers(topic: str, graph_nodes: Iterable[str], scenario: Mapping[str, Any] | None = None) -> int:
     """Matched subscriptions a publisher of ``topic`` waits for before it is ready."""
-    return 0 if topic in NOT_AWAITED else subscribers_of(topic, graph_nodes)
+    return 0 if topic in NOT_AWAITED else subscribers_of(topic, graph_nodes, scenario)
 
 
 def expected_publishers(topic: str, graph_nodes: Iterable[str]) -> int:
@@ -263,7 +272,7 @@ class LockstepNode(node_common.GraphNode):
         if self.bus is not None and self.bus.carries(topic):
             pub = self.bus.publisher(pub)
         extra = 0 if topic == T.CLOCK else self.extra_subscribers
-        self.readiness.expect_publisher(pub, expected_subscribers(topic, self.graph_nodes) + extra)
+        self.readiness.expect_publisher(pub, expected_subscribers(topic, self.graph_nodes, self.scenario) + extra)
         return pub
 
     def contract_subscription(self, topic: str, callback: Any, raw: bool = False):  # noqa: ANN201

@@ -142,8 +142,23 @@ SCHEMA: dict[str, Any] = {
     },
     "faults": "FAULT_LIST",
     "detection": {
-        "method": F("str", "latency", choices=("latency",)),
+        "method": F("str", "latency", choices=("latency", "momentum")),
         "latency_s": F("float", 0.2, check=_nonneg),
+        # momentum: the generalized-momentum residual (docs/DECISIONS.md, "Detection and stages")
+        "observer_gain_per_s": F("float", 100.0, check=lambda v: None if 0 < v <= 1000 else "must be within (0, 1000]"),
+        "model_uncertainty": {
+            "inertia": F("float", 0.1, check=_nonneg),
+            "com": F("float", 0.05, check=_nonneg),
+            "mass": F("float", 0.0, check=_nonneg),
+        },
+        "noise_sigmas": F("float", 5.0, check=_positive),
+        "threshold_floor_nm": F("float", 0.2, check=_nonneg),
+        "debounce_steps": F("int", 3, check=_positive),
+        "max_unexplained": F("float", 0.5, check=_fraction),
+        "full_failure_below": F("float", 0.3, check=_fraction),
+        "effectiveness_window_s": F("float", 0.03, check=_positive),
+        "isolation_timeout_s": F("float", 0.05, check=_positive),
+        "settle_s": F("float", 0.005, check=_nonneg),
     },
     "recovery": {
         "strategy": F("str", "failure_point", choices=("failure_point", "rejoin", "reposition")),
@@ -163,6 +178,10 @@ SCHEMA: dict[str, Any] = {
         "rejoin_lead_s": F("float", 0.0, check=_nonneg),
         "emergency_reference": F("str", "hold", choices=("hold", "decelerate")),
         "min_active_set_condition": F("float", 50.0, check=_positive),
+        # a detected partial failure is compensated (command / effectiveness) down to this effectiveness
+        "partial_min_effectiveness": F("float", 0.3, check=_fraction),
+        # ... and handled as a full failure once its compensated command stays at the torque limit this long
+        "partial_saturation_s": F("float", 0.02, check=_positive),
     },
     "brake": {
         "viscous_nms_per_rad": F("float", 1.0e5, check=_positive),
@@ -507,7 +526,10 @@ def run_duration_s(s: Mapping[str, Any]) -> float:
         recovery = rec["recovery_s"]
         if s["robot"].get("torque_limits_nm") is not None:
             recovery = max(recovery, rec["max_recovery_s"])
-        delay = s["detection"]["latency_s"] + rec["emergency_s"] + recovery
+        det = s["detection"]
+        # the momentum detector's latency is measured, not set: its isolation timeout bounds it
+        latency = det["latency_s"] if det["method"] == "latency" else det["isolation_timeout_s"]
+        delay = latency + rec["emergency_s"] + recovery
         if rec["strategy"] == "reposition":
             delay += rec["emergency_s"] + rec["reposition_max_s"]
         duration += delay * len(s.get("faults") or [])

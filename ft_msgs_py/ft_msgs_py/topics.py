@@ -23,6 +23,7 @@ SUPERVISOR_MODE = "/ft/supervisor/mode"
 EVENTS = "/ft/events"
 DIAGNOSTICS = "/diagnostics"
 ARM_MARKERS = "/ft/arm_markers"
+RESIDUALS = "/ft/residuals"  # the momentum detector's residual, bound and alarms (detection.method: momentum)
 
 LOCKSTEP_DEPTH = 20000
 
@@ -76,6 +77,7 @@ TOPICS: tuple[TopicInfo, ...] = (
     TopicInfo(EVENTS, "std_msgs/msg/String", STATUS_QOS, "ft_supervisor"),
     TopicInfo(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", STATUS_QOS, "ft_supervisor"),
     TopicInfo(ARM_MARKERS, "visualization_msgs/msg/MarkerArray", MARKER_QOS, "ft_simulator"),
+    TopicInfo(RESIDUALS, "std_msgs/msg/Float64MultiArray", LOCKSTEP_QOS, "ft_supervisor"),
 )
 
 TOPIC_BY_NAME = {t.name: t for t in TOPICS}

@@ -28,11 +28,11 @@ import numpy as np
 
 from ft_msgs_py.codes import ActuatorHealth, Event, Stage, Strategy
 from ft_msgs_py.layouts import SupervisorOutput
+from ft_msgs_py.residuals import residual_data
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_supervisor.detection import Detection, FailureDetector, LatencyDetector
+from ft_supervisor.partial_failures import PartialFailurePolicy, build_partial_policy
 from ft_supervisor.planner_kinematics import build_planner_kinematics
-
-PARTIAL_WEIGHT = 0.5  # weight in W of an actuator detected as partly failed (five-bar)
 
 
 class SupervisorCore:
@@ -54,6 +54,7 @@ class SupervisorCore:
         trajectory_end_s: float = 10.0,
         kinematics: Any = None,
         serial_stages: Any = None,
+        partial: PartialFailurePolicy | None = None,
     ) -> None:
         self.joint_names = list(joint_names)
         self.n = len(joint_names)
@@ -69,6 +70,8 @@ class SupervisorCore:
         self.kinematics = kinematics
         # serial arm: task choice, stretched recovery, repositioning (ft_supervisor.serial_recovery)
         self.serial_stages = serial_stages
+        self.partial = partial if partial is not None else PartialFailurePolicy(self.n)
+        self.needs_truth = bool(getattr(detector, "needs_truth", True))
         self.mode = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._initial = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._events: list[dict[str, Any]] = []
@@ -107,8 +110,8 @@ class SupervisorCore:
     def _event(self, step: int, event: Event, **fields: Any) -> None:
         self._events.append({"step": step, "time_s": round(step * self.dt_s, 9), "event": event.name, **fields})
 
-    def update(self, sample: JointSample, truth: FaultTruth, tau_prev: np.ndarray) -> SupervisorOutput:
-        """The decision of step ``sample.step``."""
+    def update(self, sample: JointSample, truth: FaultTruth | None, tau_prev: np.ndarray) -> SupervisorOutput:
+        """The decision of step ``sample.step`` (``truth`` None for a detector that reads none)."""
         k = sample.step
         prev = self.mode
         m = SupervisorOutput(
@@ -130,22 +133,46 @@ class SupervisorCore:
             safe_stop=prev.safe_stop,
         )
         if not m.safe_stop:
-            for det in self.detector.update(sample, truth, tau_prev):
+            detections = self.detector.update(sample, truth, tau_prev)
+            detections += self.partial.escalations(m, tau_prev, k)
+            for det in detections:
                 self.detections.append(det)
                 self._on_detection(m, det, sample)
             self._advance_stage(m, k, sample)
+        observe = getattr(self.detector, "observe_mode", None)
+        if observe is not None:
+            observe(m)
+            self._events.extend(self.detector.pop_events())
         self.mode = m
         return m
+
+    def residual_row(self) -> np.ndarray | None:
+        """``/ft/residuals`` of the last step (``ft_msgs_py.residuals``), or None for a detector
+        without a residual."""
+        d = self.detector
+        if not hasattr(d, "residual"):
+            return None
+        return residual_data(d.step, d.residual, d.bound, d.alarm, d.coordinates)
 
     # --- detection -> emergency ---------------------------------------------------------------
     def _on_detection(self, m: SupervisorOutput, det: Detection, sample: JointSample) -> None:
         k, j = det.detected_step, det.joint
+        if det.kind == "unisolated":
+            self._safe_stop(m, k, f"failure detected but not isolated: {det.reason}")
+            return
         name = self.joint_names[j]
-        self._event(k, Event.FAILURE_DETECTED, joint=name, kind=det.kind,
-                    failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9))
-        if det.kind == "partial":
-            if self.kind == "fivebar":
-                m.weights[j] = min(m.weights[j], PARTIAL_WEIGHT)
+        kind = det.kind
+        if kind == "partial" and not self.partial.compensable(det.effectiveness):
+            kind = "full"
+        extra = {"effectiveness": round(float(det.effectiveness), 6)} if det.kind == "partial" else {}
+        if kind != det.kind:
+            extra["detected_kind"] = det.kind
+        self._event(k, Event.FAILURE_DETECTED, joint=name, kind=kind,
+                    failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9), **extra)
+        if kind == "partial":
+            m.weights[j] = det.effectiveness  # the controller compensates: command / effectiveness
+            return
+        if m.failed[j]:
             return
         m.failed[j] = True
         m.weights[j] = 0.0
@@ -257,7 +284,14 @@ def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
     dt = scenario["run"]["dt_s"]
     rec = scenario["recovery"]
     det = scenario["detection"]
-    detector = LatencyDetector(len(names), int(round(det["latency_s"] / dt)))
+    if det["method"] == "momentum":
+        from ft_supervisor.momentum_detector import build_momentum_detector  # noqa: PLC0415
+
+        detector: FailureDetector = build_momentum_detector(scenario)
+    else:
+        partial_eff = {names.index(f["joint"]): f["effectiveness"]
+                       for f in scenario["faults"] if f["kind"] == "partial"}
+        detector = LatencyDetector(len(names), int(round(det["latency_s"] / dt)), partial_eff)
     active = np.array([j in scenario["trajectory"]["joints"] for j in names])
     model = None
     kinematics = build_planner_kinematics(scenario)
@@ -288,4 +322,5 @@ def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
         trajectory_end_s=scenario["trajectory"]["duration_s"],
         kinematics=kinematics,
         serial_stages=stages,
+        partial=build_partial_policy(scenario),
     )

@@ -109,7 +109,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
                 sample = sim.sample()
             truth = sim.truth()
             cmd = ctl.compute(sample, desired, mode_prev)
-            mode = sup.update(sample, truth, cmd_prev)
+            mode = sup.update(sample, truth if sup.needs_truth else None, cmd_prev)
             desired_next = plan.desired(k + 1, sample, mode_prev)
             ee = sim.ee_pose()
             out_q[k], out_e[k], out_c[k], out_x[k] = sample.position, sample.effort, cmd, ee
@@ -128,6 +128,9 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
                 markers = step_markers(view, sample, truth, mode_prev, desired if k > 0 else None)
                 if markers is not None:
                     step_writer.write_markers(k, markers)
+                residual = sup.residual_row()
+                if residual is not None:
+                    step_writer.write_residuals(residual)
             if k == steps:
                 break
             sim.step(cmd, mode_prev)

@@ -170,6 +170,13 @@ class StepWriter:
         t_ns = step * self.dt_ns
         self.writer.write(T.ARM_MARKERS, data, t_ns, t_ns)
 
+    def write_residuals(self, row: np.ndarray) -> None:
+        """``/ft/residuals`` of the step in ``row[0]`` (``ft_msgs_py.residuals``), as the supervisor
+        node publishes it."""
+        from ft_msgs_py.residuals import residual_msg  # noqa: PLC0415
+
+        self._w(T.RESIDUALS, residual_msg(row), int(row[0]) * self.dt_ns)
+
     def write_event(self, event: dict[str, Any]) -> None:
         """One /ft/events message at the event's step."""
         t_ns = int(event["step"]) * self.dt_ns

@@ -2,8 +2,13 @@
 
 Definitions (positions are the end effector's (x, y) in the world frame [m]):
 
-- ``stages``: the first failure's failure / detected / emergency_end / recovery_end times [s sim];
-  ``failures``: the same for every failure.
+- ``stages``: the first full failure's failure / detected / emergency_end / recovery_end times [s sim];
+  ``failures``: every detected failure, full or partial (a compensated partial one has no stage II or
+  III: null), with its kind, estimated effectiveness (partial) and its score against the truth
+  (``ft_bringup.detection_scores``: true joint and onset, ``detection_latency_s`` = detected minus
+  true onset, ``isolation_correct``, ``false_alarm``). ``true_failures``: every true failure and its
+  first detection (null if missed); ``false_alarms``: how many detections had no failure behind them
+  (``false_alarm_detections`` lists them; the supervisor acted on each as on a real one).
 - reference path time tau(t): t before the first failure; during a failure's stages I to III the
   failure point's path time (``failure_point``: the robot should be back at A') or the original clock
   (``rejoin``); after its recovery t - offset (the delay the recovery put into the path).
@@ -11,7 +16,8 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 - ``internal_shock_nm``: per joint, the peak |effort(t) - effort_nominal(t)| over stages I and II of
   every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
   faults (None for failed joints; all None without failures).
-- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none).
+- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none;
+  with compensated partial failures only, from ``recovery.recovery_s`` after the last detection).
 - ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
   lasts the whole path).
 - A measure that has no finite value (e.g. the RMS after a recovery that never happened) is null.
@@ -28,6 +34,7 @@ import numpy as np
 
 from ft_bringup.recovery_summary import recovery_summary
 from ft_bringup.run_integrity import integrity_summary
+from ft_bringup.detection_scores import score
 from ft_bringup.run_record import RunRecord
 from ft_supervisor.planner_core import build_planner_core
 
@@ -55,6 +62,15 @@ def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
             f["target_path_time_s"] = float(rec.mode_field("target_path_time_s")[k, 0])
             f["path_time_offset_s"] = float(rec.mode_field("path_time_offset_s")[k, 0])
     return out
+
+
+def partial_failures(rec: RunRecord) -> list[dict[str, Any]]:
+    """One dict per detected partial failure the supervisor compensates (no stage cycle): joint, the
+    failure and detection times, the estimated effectiveness."""
+    return [{"joint": ev["joint"], "failure": ev["failure_time_s"], "detected": ev["time_s"], "emergency_end": None,
+             "recovery_end": None, "failure_step": ev["failure_step"], "detected_step": ev["step"],
+             "kind": "partial", "effectiveness_estimated": ev.get("effectiveness")}
+            for ev in rec.events if ev.get("event") == "FAILURE_DETECTED" and ev.get("kind") == "partial"]
 
 
 def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.ndarray:
@@ -104,9 +120,12 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     ref = reference_path(rec, tau)
     err = np.linalg.norm(rec.ee_pose[:, :2] - ref[:, :2], axis=1)
     t = rec.time_s
-    first_fail = timeline[0]["failure"] if timeline else 0.0
+    partial = partial_failures(rec)
+    first_fail = min([f["failure"] for f in timeline + partial], default=0.0)
     recovered = [f for f in timeline if f["recovery_end"] is not None]
     last_rec = recovered[-1]["recovery_end"] if recovered and len(recovered) == len(timeline) else None
+    if not timeline and partial:  # compensated only: back on the path one recovery time after detection
+        last_rec = partial[-1]["detected"] + s["recovery"]["recovery_s"]
     peak = float(np.nanmax(err[t >= first_fail])) if np.any(t >= first_fail) else float("nan")
     after = t >= last_rec if last_rec is not None else (t >= 0 if not timeline else np.zeros_like(t, bool))
     rms = float(np.sqrt(np.nanmean(err[after] ** 2))) if np.any(after) else float("nan")
@@ -131,6 +150,14 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     success = (not safe and finite and rec.complete and final <= tol["final_ee_error_m"]
                and rms <= tol["rms_ee_error_after_recovery_m"] and len(recovered) == len(timeline))
     first = timeline[0] if timeline else None
+    scores = score(s, rec.events)
+
+    def failure_entry(f: dict[str, Any]) -> dict[str, Any]:
+        entry = {"joint": f["joint"], "kind": f.get("kind", "full"), **stages(f)}
+        if f.get("kind") == "partial":
+            entry["effectiveness_estimated"] = f["effectiveness_estimated"]
+        entry.update(scores["by_detection"].get((f["detected_step"], f["joint"]), {}))
+        return entry
 
     def stages(f: dict[str, Any] | None) -> dict[str, Any]:
         keys = ("failure", "detected", "emergency_end", "recovery_end")
@@ -141,7 +168,11 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         "runner": runner,
         "robot": s["robot"]["kind"],
         "stages": stages(first),
-        "failures": [{"joint": f["joint"], **stages(f)} for f in timeline],
+        "failures": [failure_entry(f) for f in sorted(timeline + partial, key=lambda f: f["detected_step"])],
+        "detection_method": s["detection"]["method"],
+        "true_failures": scores["true_failures"],
+        "false_alarms": len(scores["false_alarms"]),
+        "false_alarm_detections": scores["false_alarms"],
         "peak_ee_deviation_m": _round(peak),
         "internal_shock_nm": shock,
         "ee_rms_error_after_recovery_m": _round(rms),

@@ -1,0 +1,216 @@
+"""``detection.method: momentum``: detection and isolation from measured q, qd and the commands only.
+
+Each step (sample k, command k-1) the ``MomentumObserver`` gives the residual r and its bound b in the
+observer's coordinates (serial: the joints; five-bar: the active pair). The rule (docs/DECISIONS.md):
+
+1. Alarm: some monitored coordinate has |r_i| > b_i. The first alarm step opens a ``SignatureWindow``
+   from the step before it.
+2. Decision, no earlier than ``debounce_steps`` alarm steps after it opened: the window's fits
+   (``ft_supervisor.isolation``). One consistent actuator j with effectiveness estimate e and standard
+   error se (from the residual's noise): full failure when e + 2 se < ``full_failure_below``; otherwise
+   partial (or full, if e < ``full_failure_below``) once se <= ``EFFECTIVENESS_SE`` or the window has
+   ``effectiveness_window_s``. Several consistent actuators: ambiguous (an event, once); none:
+   unexplained. If the residual falls back inside the bound for ``debounce_steps`` steps before any
+   decision, the alarm is dismissed (an event; no detection). Ambiguous or unexplained until
+   ``isolation_timeout_s``: a detection of kind 'unisolated' (the supervisor stops the robot safely).
+3. The observer takes the supervisor's view of the actuators (``observe_mode``): the expected torque is
+   the command times each actuator's effectiveness (``mode.weights``; 0 once failed); failed joints
+   are not monitored (serial) or not candidates. It is held at zero (restarted every step) during a
+   failure's stage II, for ``settle_s`` after it and through a safe stop (the brake and the lock
+   impact are torques the model cannot know), and restarted after a partial failure is compensated.
+   A second alarm on a joint already known partial refines its effectiveness.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ft_msgs_py.codes import Stage
+from ft_msgs_py.layouts import SupervisorOutput
+from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_supervisor.detection import Detection
+from ft_supervisor.isolation import SignatureWindow, isolate
+from ft_supervisor.momentum_observer import MomentumObserver, uncertainty_factors
+
+EFFECTIVENESS_SE = 0.02  # standard error of the effectiveness estimate at which a partial is reported
+MAX_EFFECTIVENESS_FIT = 0.97  # a fit above this is no failure (the actuator delivers what is expected)
+
+
+class MomentumDetector:
+    """The generalized-momentum detector (see the module docstring). Reads no truth."""
+
+    needs_truth = False
+
+    def __init__(self, observer: MomentumObserver, n: int, dt_s: float, debounce_steps: int,
+                 max_unexplained: float, full_failure_below: float, effectiveness_window_steps: int,
+                 isolation_timeout_steps: int, settle_steps: int, initial_active: np.ndarray) -> None:
+        self.obs = observer
+        self.n = n
+        self.dt = dt_s
+        self.debounce = max(1, int(debounce_steps))
+        self.max_unexplained = float(max_unexplained)
+        self.full_below = float(full_failure_below)
+        self.window_steps = max(self.debounce, int(effectiveness_window_steps))
+        self.timeout_steps = max(self.window_steps, int(isolation_timeout_steps))
+        self.settle_steps = int(settle_steps)
+        self.effectiveness = np.ones(n)
+        self.failed = np.zeros(n, dtype=bool)
+        self.active = np.asarray(initial_active, dtype=bool).copy()
+        self._hold_until = -1  # the observer is held (restarted) through this step
+        self._window: SignatureWindow | None = None
+        self._opened = -1
+        self._quiet = 0
+        self._ambiguous_reported = False
+        self._r_prev = np.zeros(0)
+        self._events: list[dict[str, Any]] = []
+        self.residual = np.zeros(n)
+        self.bound = np.zeros(n)
+        self.alarm = np.zeros(n, dtype=bool)
+        self.coordinates = np.zeros(n, dtype=bool)
+        self.step = -1
+
+    # --- the supervisor's view --------------------------------------------------------------
+    def observe_mode(self, mode: SupervisorOutput) -> None:
+        """The decision of this step: effectiveness, failed and active joints, stage, safe stop."""
+        self.effectiveness = np.where(mode.failed, 0.0, np.clip(mode.weights, 0.0, 1.0))
+        self.failed = mode.failed.copy()
+        self.active = mode.active.copy()
+        if mode.safe_stop or mode.stage == Stage.EMERGENCY:
+            self._hold_until = max(self._hold_until, mode.step + self.settle_steps)
+
+    def pop_events(self) -> list[dict[str, Any]]:
+        out, self._events = self._events, []
+        return out
+
+    def _event(self, step: int, event: str, **fields: Any) -> None:
+        self._events.append({"step": step, "time_s": round(step * self.dt, 9), "event": event, **fields})
+
+    # --- one step --------------------------------------------------------------------------
+    def update(self, sample: JointSample, truth: FaultTruth | None, tau_prev: np.ndarray) -> list[Detection]:
+        """Detections at ``sample.step`` (``truth`` is ignored)."""
+        k = sample.step
+        self.step = k
+        coords = self.obs.model.coordinates(self.active)
+        prev_terms = self.obs.terms
+        tau_exp = self.effectiveness * np.asarray(tau_prev, dtype=float)
+        if k <= self._hold_until:
+            self.obs.reset()
+            self._window = None
+        r = self.obs.update(sample.position, sample.velocity, tau_exp, coords, np.asarray(tau_prev, dtype=float))
+        b = self.obs.bound
+        monitored = np.array([not self.failed[c] for c in coords]) if self.obs.model.n == len(coords) else (
+            np.ones(len(coords), dtype=bool))
+        over = (np.abs(r) > b) & monitored
+        self._publishable(coords, r, b, over)
+        out: list[Detection] = []
+        if k <= self._hold_until or prev_terms is None or self.obs.terms is None:
+            self._r_prev = r.copy()
+            return out
+        if self._window is None and over.any():
+            candidates = [j for j in range(self.n) if not self.failed[j]]
+            self._window = SignatureWindow(self._r_prev, candidates, self.obs.k, self.dt)
+            self._opened, self._quiet, self._ambiguous_reported = k, 0, False
+            self._event(k, "RESIDUAL_ALARM", coordinates=[int(coords[i]) for i in np.flatnonzero(over)])
+        if self._window is not None:
+            self._window.add(r, prev_terms.s_t, tau_exp)
+            det = self._decide(k)
+            if det is not None:
+                out.append(det)
+        self._r_prev = r.copy()
+        return out
+
+    def _publishable(self, coords: tuple[int, ...], r: np.ndarray, b: np.ndarray, over: np.ndarray) -> None:
+        self.residual = np.zeros(self.n)
+        self.bound = np.zeros(self.n)
+        self.alarm = np.zeros(self.n, dtype=bool)
+        self.coordinates = np.zeros(self.n, dtype=bool)
+        idx = list(coords)
+        self.residual[idx], self.bound[idx], self.alarm[idx], self.coordinates[idx] = r, b, over, True
+
+    def _decide(self, k: int) -> Detection | None:
+        w = self._window
+        assert w is not None
+        age = k - self._opened + 1
+        self._quiet = self._quiet + 1 if not self.alarm.any() else 0
+        if age < self.debounce:
+            return None
+        known = {j: MAX_EFFECTIVENESS_FIT / e for j, e in enumerate(self.effectiveness) if 0.0 < e < 1.0}
+        result = isolate(w.fits(), self.max_unexplained, MAX_EFFECTIVENESS_FIT, known)
+        if self._quiet >= self.debounce and result.status != "isolated":
+            self._event(k, "RESIDUAL_ALARM_DISMISSED", opened_step=self._opened)
+            self._window = None
+            return None
+        if result.status == "isolated":
+            c = result.consistent[0]
+            se = self._standard_error(c.joint)
+            full_now = c.effectiveness + 2.0 * se < self.full_below
+            settled = se <= EFFECTIVENESS_SE or age >= self.window_steps
+            if full_now or settled:
+                known_eff = self.effectiveness[c.joint]
+                absolute = c.effectiveness * (known_eff if 0.0 < known_eff < 1.0 else 1.0)
+                kind = "full" if absolute < self.full_below else "partial"
+                eff = float(np.clip(absolute, 0.0, 1.0)) if kind == "partial" else 0.0
+                self._window = None
+                return self._detected(k, c.joint, kind, eff, se)
+            return None
+        if result.status == "ambiguous" and not self._ambiguous_reported:
+            self._ambiguous_reported = True
+            self._event(k, "DETECTION_AMBIGUOUS", candidates=[
+                {"joint": int(c.joint), "effectiveness": round(c.effectiveness, 4),
+                 "unexplained": round(c.unexplained, 4)} for c in result.consistent])
+        if age >= self.timeout_steps:
+            self._window = None
+            if result.status == "ambiguous":
+                reason = "isolation ambiguous between joints " + ", ".join(str(c.joint) for c in result.consistent)
+            else:
+                best = result.fits[0] if result.fits else None
+                reason = ("residual explained by no single actuator" + (
+                    f" (best joint {best.joint}: {100 * best.unexplained:.0f} % unexplained, effectiveness "
+                    f"{best.effectiveness:.3g})" if best is not None else ""))
+            return Detection(-1, "unisolated", self._opened, k, 0.0, reason)
+        return None
+
+    def _standard_error(self, joint: int) -> float:
+        """Standard error of the effectiveness fit: the residual's per-step noise over the signature's
+        energy in the window (0 with exact sensors)."""
+        w = self._window
+        assert w is not None
+        i = w.candidates.index(joint)
+        ss = float(w._sum_ss[i])  # noqa: SLF001
+        noise = float(np.max(self.obs.noise_std)) if self.obs.noise_std.size else 0.0
+        return noise / np.sqrt(ss) if ss > 0.0 else np.inf
+
+    def _detected(self, k: int, joint: int, kind: str, eff: float, se: float) -> Detection:
+        self._hold_until = max(self._hold_until, k + 1)  # restart from the new view of the actuators
+        return Detection(joint, kind, self._opened, k, eff, f"effectiveness standard error {se:.3g}")
+
+
+def build_momentum_detector(scenario: Mapping[str, Any]) -> MomentumDetector:
+    """The momentum detector of a validated scenario: the controller's model (its model error), the
+    scenario's declared uncertainty and sensor noise."""
+    from ft_sim.robots import build_manipulator  # noqa: PLC0415
+    from ft_supervisor.momentum_observer import FiveBarMomentumModel, SerialMomentumModel  # noqa: PLC0415
+
+    robot = scenario["robot"]
+    det = scenario["detection"]
+    dt = scenario["run"]["dt_s"]
+    names = robot["joint_names"]
+    ctl_model = build_manipulator(robot, scenario["controller"]["model_error"])
+    if robot["kind"] == "serial":
+        v = robot.get("viscous_friction_nms_per_rad")
+        c = robot.get("coulomb_friction_nm")
+        model = SerialMomentumModel(ctl_model.dynamics.model, None if v is None else np.asarray(v, float),
+                                    None if c is None else np.asarray(c, float))
+    else:
+        model = FiveBarMomentumModel(ctl_model)
+    observer = MomentumObserver(model, det["observer_gain_per_s"], dt, scenario["sensors"]["velocity_noise_std_rad_s"],
+                                det["noise_sigmas"], det["threshold_floor_nm"],
+                                uncertainty_factors(det["model_uncertainty"]))
+    active = np.array([j in scenario["trajectory"]["joints"] for j in names])
+    return MomentumDetector(observer, len(names), dt, det["debounce_steps"], det["max_unexplained"],
+                            det["full_failure_below"], int(round(det["effectiveness_window_s"] / dt)),
+                            int(round(det["isolation_timeout_s"] / dt)), int(round(det["settle_s"] / dt)),
+                            active)

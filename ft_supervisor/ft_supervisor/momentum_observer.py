@@ -1,0 +1,189 @@
+"""Generalized-momentum residual (De Luca and Mattone, ICRA 2003) on the controller's own model.
+
+In the observer's coordinates x (serial arm: all n joints; five-bar: the active pair of the closed
+chain, qd = S xd) the robot obeys dp/dt = S^T tau + beta(q, qd), p = M_c(q) xd, with
+beta = Mdot_c xd - h_c (= C^T qd - g - friction for a serial chain). The residual
+
+    r_k = K (p_k - p_0 - sum_{i<k} (S^T tau_exp,i + beta_i + r_i) dt)
+
+(beta by the trapezoid rule over each control interval, the commanded torque held over it) follows
+dr/dt = K (f - r): a first-order filter, gain K [1/s], of every generalized torque the model does not
+explain, f = S^T (tau_applied - tau_exp) + model error. ``tau_exp`` is the torque the supervisor expects
+the actuators to deliver: the command scaled by each actuator's known effectiveness (0 once failed).
+
+Inputs are the measured q [rad], qd [rad/s] and the commanded torques [N m] only; M, C, g come from
+Pinocchio on the controller's model (``controller.model_error`` included).
+
+``bound`` is the time-varying threshold per coordinate [N m]:
+b = floor + z K sigma_v |row of M_c| (velocity noise through p) + d_M |S^T tau_cmd - h_c| + d_C |h_c - g_c|
+    + d_g |g_c|:
+the model error of each term (inertial, velocity, gravity) taken proportional to it, d_M, d_C, d_g from
+the declared parameter uncertainty (``uncertainty_factors``). The inertial term is the one the command
+asks of the model (M_c xdd_c), not the measured one: a failure's own acceleration would raise the bound
+with the residual. Proportional errors are an approximation: with one link's inertia wrong the error
+can exceed it where M_c is ill-conditioned (docs/DECISIONS.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+_MDOT_EPS = 1e-6  # finite-difference step of the directional derivative dM_c/dq . qd [s]
+
+
+@dataclass(frozen=True)
+class MomentumTerms:
+    """The model's terms at one measured state, in the observer's coordinates (dimension m)."""
+
+    p: np.ndarray  # generalized momentum M_c xd [kg m^2/s]
+    beta: np.ndarray  # dp/dt - S^T tau [N m]
+    mass: np.ndarray  # M_c (m, m)
+    gravity: np.ndarray  # g_c = S^T g (m,)
+    coriolis: np.ndarray  # h_c - g_c (m,)
+    s_t: np.ndarray  # S^T (m, n): the generalized torque of each actuator's unit torque
+
+
+def uncertainty_factors(uncertainty: Mapping[str, float]) -> tuple[float, float, float]:
+    """(d_M, d_C, d_g): relative bounds on the inertia, velocity and gravity terms from the declared
+    relative errors of link inertia Izz, CoM distance and mass. A link's joint-space inertia holds Izz and
+    m c^2 (error (1 + e_c)^2 - 1), its gravity and velocity terms m c (error e_c); mass scales all."""
+    e_i, e_c, e_m = (abs(float(uncertainty.get(k, 0.0))) for k in ("inertia", "com", "mass"))
+    d_m = (1 + e_m) * max(1 + e_i, (1 + e_c) ** 2) - 1
+    d_c = (1 + e_m) * (1 + e_c) ** 2 - 1
+    d_g = (1 + e_m) * (1 + e_c) - 1
+    return d_m, d_c, d_g
+
+
+class SerialMomentumModel:
+    """A serial chain's terms by Pinocchio (CRBA, Coriolis matrix, gravity), coordinates = all joints.
+
+    A locked joint keeps its row (qd = 0 there, its constraint torque appears only in its own residual,
+    which the detector ignores), so the model never changes with a lock."""
+
+    def __init__(self, model: pin.Model, viscous: np.ndarray | None = None, coulomb: np.ndarray | None = None,
+                 coulomb_smoothing_rad_s: float = 1e-3) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.n = model.nv
+        self._viscous = viscous
+        self._coulomb = coulomb
+        self._smooth = coulomb_smoothing_rad_s
+        self._eye = np.eye(self.n)
+        self._lower = np.tril_indices(self.n, -1)
+
+    def coordinates(self, active: np.ndarray) -> tuple[int, ...]:
+        return tuple(range(self.n))
+
+    def terms(self, q: np.ndarray, qd: np.ndarray, coords: tuple[int, ...]) -> MomentumTerms:
+        mod, dat = self.model, self.data
+        m = pin.crba(mod, dat, q).copy()
+        m[self._lower] = m.T[self._lower]
+        c = pin.computeCoriolisMatrix(mod, dat, q, qd).copy()
+        g = pin.computeGeneralizedGravity(mod, dat, q).copy()
+        friction = np.zeros(self.n)
+        if self._viscous is not None:
+            friction += self._viscous * qd
+        if self._coulomb is not None:
+            friction += self._coulomb * np.tanh(qd / self._smooth)
+        beta = c.T @ qd - g - friction
+        return MomentumTerms(m @ qd, beta, m, g, c @ qd + friction, self._eye)
+
+
+class FiveBarMomentumModel:
+    """The five-bar's closed-chain terms in the coordinates of an active pair, qd = S xd: the legs'
+    M, C, g by Pinocchio, p = S^T M S xd and beta = Sdot^T M qd + S^T (C^T qd - g) (the loop's
+    constraint forces do no work along S), Sdot by a central difference of S along qd."""
+
+    def __init__(self, fivebar) -> None:  # noqa: ANN001 -- ft_sim.fivebar.FiveBarModel
+        self.fb = fivebar
+        self.n = 4
+        self._datas = [leg.model.createData() for leg in fivebar.legs]
+
+    def coordinates(self, active: np.ndarray) -> tuple[int, ...]:
+        return tuple(int(i) for i in np.flatnonzero(active))
+
+    def _legs(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        m = np.zeros((4, 4))
+        c = np.zeros((4, 4))
+        g = np.empty(4)
+        for i, (leg, data) in enumerate(zip(self.fb.legs, self._datas, strict=True)):
+            sl = slice(2 * i, 2 * i + 2)
+            mi = pin.crba(leg.model, data, q[sl])
+            m[sl, sl] = [[mi[0, 0], mi[0, 1]], [mi[0, 1], mi[1, 1]]]
+            c[sl, sl] = pin.computeCoriolisMatrix(leg.model, data, q[sl], qd[sl])
+            g[sl] = pin.computeGeneralizedGravity(leg.model, data, q[sl])
+        return m, c, g
+
+    def terms(self, q: np.ndarray, qd: np.ndarray, coords: tuple[int, ...]) -> MomentumTerms:
+        fb = self.fb
+        s = fb.dependent_velocity_map(q, coords)
+        xd = qd[list(coords)]
+        v = s @ xd  # the joint velocity on the loop
+        e = _MDOT_EPS
+        s_dot = (fb.dependent_velocity_map(q + e * v, coords) - fb.dependent_velocity_map(q - e * v, coords)) / (2 * e)
+        m, c, g = self._legs(q, v)
+        mv = m @ v
+        mc = s.T @ m @ s
+        mc = 0.5 * (mc + mc.T)
+        beta = s_dot.T @ mv + s.T @ (c.T @ v - g)
+        coriolis = s.T @ (m @ (s_dot @ xd) + c @ v)
+        return MomentumTerms(s.T @ mv, beta, mc, s.T @ g, coriolis, s.T)
+
+
+class MomentumObserver:
+    """The residual r and its bound, one ``update`` per step (sample k with the command of step k-1)."""
+
+    def __init__(self, model, gain_per_s: float, dt_s: float, velocity_noise_std: float,  # noqa: ANN001
+                 noise_sigmas: float, floor_nm: float, factors: Sequence[float]) -> None:
+        self.model = model
+        self.k = float(gain_per_s)
+        self.dt = float(dt_s)
+        self.sigma_v = float(velocity_noise_std)
+        self.z = float(noise_sigmas)
+        self.floor = float(floor_nm)
+        self.d_m, self.d_c, self.d_g = (float(x) for x in factors)
+        self.coords: tuple[int, ...] | None = None
+        self.r = np.zeros(0)
+        self.bound = np.zeros(0)
+        self.noise_std = np.zeros(0)  # per-step noise of r from the velocity noise [N m]
+        self.terms: MomentumTerms | None = None
+        self._p0 = np.zeros(0)
+        self._integral = np.zeros(0)
+
+    def reset(self) -> None:
+        """Start again from the next sample (new coordinates, or after a known transient)."""
+        self.coords = None
+
+    def update(self, q: np.ndarray, qd: np.ndarray, tau_exp_prev: np.ndarray, coords: tuple[int, ...],
+               tau_cmd_prev: np.ndarray | None = None) -> np.ndarray:
+        """The residual at this sample [N m] (zeros on the first sample after a reset). ``tau_exp_prev``:
+        the torque expected delivered over the last interval, ``tau_cmd_prev`` the command (for the
+        bound; default the expected torque)."""
+        t = self.model.terms(q, qd, coords)
+        if self.coords != coords or self.terms is None:
+            self.coords = coords
+            self._p0 = t.p.copy()
+            self._integral = np.zeros_like(t.p)
+            self.r = np.zeros_like(t.p)
+        else:
+            prev = self.terms
+            drive = prev.s_t @ tau_exp_prev + 0.5 * (prev.beta + t.beta) + self.r
+            self._integral += drive * self.dt
+            self.r = self.k * (t.p - self._p0 - self._integral)
+        self.terms = t
+        self.bound = self._bound(t, tau_exp_prev, tau_exp_prev if tau_cmd_prev is None else tau_cmd_prev)
+        return self.r
+
+    def _bound(self, t: MomentumTerms, tau_exp: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
+        """The bound of the module docstring: the model error of each term taken proportional to the
+        term, the inertial term being the one the command asks for (S^T tau_cmd - h_c = M_c xdd_c): a
+        failure's own acceleration would otherwise raise the bound with the residual."""
+        m = t.mass
+        self.noise_std = self.k * self.sigma_v * np.sqrt((m * m).sum(axis=1))
+        inertial = t.s_t @ tau_cmd - t.gravity - t.coriolis
+        return (self.floor + self.z * self.noise_std + self.d_m * np.abs(inertial) + self.d_c * np.abs(t.coriolis)
+                + self.d_g * np.abs(t.gravity))
