@@ -18,7 +18,9 @@ observer's coordinates (serial: the joints; five-bar: the active pair). The rule
    are not monitored (serial) or not candidates. It is held at zero (restarted every step) during a
    failure's stage II, for ``settle_s`` after it and through a safe stop (the brake and the lock
    impact are torques the model cannot know), and restarted after a partial failure is compensated.
-   A second alarm on a joint already known partial refines its effectiveness.
+   A second alarm on a joint already known partial refines its effectiveness; so does, once per
+   compensated joint, a fit over ``REFINE_FACTOR`` effectiveness windows in the degraded stage (slow
+   motion: less of the model error the failure's own acceleration excites biases it).
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ from ft_supervisor.detection import Detection
 from ft_supervisor.isolation import SignatureWindow, isolate
 from ft_supervisor.momentum_observer import MomentumObserver, uncertainty_factors
 
+REFINE_FACTOR = 3  # the degraded-stage refinement window, in effectiveness windows (0.09 s by default)
+REFINE_MIN_CHANGE = 0.005  # a refined effectiveness closer than this (relative) to the known one is not reported
 EFFECTIVENESS_SE = 0.02  # standard error of the effectiveness estimate at which a partial is reported
 MAX_EFFECTIVENESS_FIT = 0.97  # a fit above this is no failure (the actuator delivers what is expected)
 
@@ -60,6 +64,10 @@ class MomentumDetector:
         self.failed = np.zeros(n, dtype=bool)
         self.active = np.asarray(initial_active, dtype=bool).copy()
         self._hold_until = -1  # the observer is held (restarted) through this step
+        self.refine_steps = REFINE_FACTOR * self.window_steps
+        self._refine: SignatureWindow | None = None  # a compensated joint's effectiveness, in slow motion
+        self._stage = Stage.NORMAL
+        self._refined: set[int] = set()
         self._window: SignatureWindow | None = None
         self._opened = -1
         self._quiet = 0
@@ -80,6 +88,7 @@ class MomentumDetector:
         self.active = mode.active.copy()
         if mode.safe_stop or mode.stage == Stage.EMERGENCY:
             self._hold_until = max(self._hold_until, mode.step + self.settle_steps)
+        self._stage = mode.stage
 
     def pop_events(self) -> list[dict[str, Any]]:
         out, self._events = self._events, []
@@ -119,8 +128,35 @@ class MomentumDetector:
             det = self._decide(k)
             if det is not None:
                 out.append(det)
+        elif self._stage == Stage.DEGRADED:
+            det = self._refine_step(k, r, prev_terms.s_t, tau_exp)
+            if det is not None:
+                out.append(det)
         self._r_prev = r.copy()
         return out
+
+    def _refine_step(self, k: int, r: np.ndarray, s_t: np.ndarray, tau_exp: np.ndarray) -> Detection | None:
+        """Once per compensated joint, in the degraded stage (slow motion, so little of the model error
+        the failure's own acceleration excites): its effectiveness fitted over ``refine_steps``."""
+        if self._refine is None:
+            weak = [j for j in range(self.n) if 0.0 < self.effectiveness[j] < 1.0 and j not in self._refined]
+            if not weak:
+                return None
+            self._refine = SignatureWindow(self._r_prev, weak[:1], self.obs.k, self.dt)
+        w = self._refine
+        w.add(r, s_t, tau_exp)
+        if w.steps < self.refine_steps:
+            return None
+        self._refine = None
+        (fit,) = w.fits()
+        self._refined.add(fit.joint)
+        eff = float(np.clip(self.effectiveness[fit.joint] * fit.effectiveness, 0.0, 1.0))
+        if abs(fit.effectiveness - 1.0) < REFINE_MIN_CHANGE or fit.unexplained > self.max_unexplained:
+            return None
+        kind = "full" if eff < self.full_below else "partial"
+        self._hold_until = max(self._hold_until, k + 1)
+        return Detection(fit.joint, kind, k, k, eff if kind == "partial" else 0.0,
+                         f"effectiveness refined over {w.steps} steps")
 
     def _publishable(self, coords: tuple[int, ...], r: np.ndarray, b: np.ndarray, over: np.ndarray) -> None:
         self.residual = np.zeros(self.n)
@@ -147,7 +183,7 @@ class MomentumDetector:
             c = result.consistent[0]
             se = self._standard_error(c.joint)
             full_now = c.effectiveness + 2.0 * se < self.full_below
-            settled = se <= EFFECTIVENESS_SE or age >= self.window_steps
+            settled = age >= self.window_steps
             if full_now or settled:
                 known_eff = self.effectiveness[c.joint]
                 absolute = c.effectiveness * (known_eff if 0.0 < known_eff < 1.0 else 1.0)

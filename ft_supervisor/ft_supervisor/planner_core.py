@@ -124,6 +124,10 @@ class PlannerCore:
             self._last = q
             return self._out(step, q, qd, qdd, controlled, mode.target_path_time_s)
         tau = t - mode.path_time_offset_s
+        if not mode.failed.any():  # partial failures only, compensated: the nominal joint motion, delayed
+            q, qd, qdd = self.kin.nominal(tau)
+            self._last = q
+            return self._out(step, q, qd, qdd, controlled, tau)
         pose, vel, acc = self._reference(tau)
         try:
             q, qd, qdd = self.kin.track(pose, vel, acc, idx, locked, self._last)
@@ -232,8 +236,11 @@ class PlannerCore:
         dt = self.dt_s
         t0 = mode.emergency_end_step * dt
         duration = (mode.recovery_end_step - mode.emergency_end_step) * dt
-        pose, vel, acc = self._reference(mode.target_path_time_s)
-        q1, qd1, qdd1 = self.kin.track(pose, vel, acc, idx, locked, sample.position)
+        if not mode.failed.any():  # partial failures only, compensated: back to the nominal joint motion
+            q1, qd1, qdd1 = self.kin.nominal(mode.target_path_time_s)
+        else:
+            pose, vel, acc = self._reference(mode.target_path_time_s)
+            q1, qd1, qdd1 = self.kin.track(pose, vel, acc, idx, locked, sample.position)
         q0 = sample.position[idx] + sample.velocity[idx] * dt
         self._poly = QuinticSegment(
             t0, duration, q0, sample.velocity[idx], np.zeros(len(idx)), q1[idx], qd1[idx], qdd1[idx]

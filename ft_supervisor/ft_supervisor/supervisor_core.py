@@ -164,18 +164,25 @@ class SupervisorCore:
         kind = det.kind
         if kind == "partial" and not self.partial.compensable(det.effectiveness):
             kind = "full"
+        if kind == "partial" and 0.0 < m.weights[j] < 1.0:  # a known partial failure, better estimated
+            m.weights[j] = det.effectiveness
+            self._events.append({"step": k, "time_s": round(k * self.dt_s, 9), "event": "EFFECTIVENESS_UPDATED",
+                                 "joint": name, "effectiveness": round(float(det.effectiveness), 6)})
+            return
+        if m.failed[j]:
+            return
         extra = {"effectiveness": round(float(det.effectiveness), 6)} if det.kind == "partial" else {}
         if kind != det.kind:
             extra["detected_kind"] = det.kind
         self._event(k, Event.FAILURE_DETECTED, joint=name, kind=kind,
                     failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9), **extra)
+        # a partial failure is compensated (the controller commands torque / effectiveness) and gets the
+        # same stages: stop, recovery polynomial back to the path, the rest of the path (delayed)
         if kind == "partial":
-            m.weights[j] = det.effectiveness  # the controller compensates: command / effectiveness
-            return
-        if m.failed[j]:
-            return
-        m.failed[j] = True
-        m.weights[j] = 0.0
+            m.weights[j] = det.effectiveness
+        else:
+            m.failed[j] = True
+            m.weights[j] = 0.0
         m.failure_count += 1
         m.failure_step = det.failure_step
         m.detected_step = k
@@ -190,13 +197,15 @@ class SupervisorCore:
             tau_target = min(t_r + self.rejoin_lead_s - offset_prev, self.trajectory_end_s)
         m.target_path_time_s = tau_target
         m.path_time_offset_s = t_r - tau_target
+        m.stage = Stage.EMERGENCY
+        if kind == "partial":
+            return
         if self.kind == "serial":
             m.brake[j] = True
             m.active[j] = False
             self._event(k, Event.BRAKE_ENGAGED, joint=name)
         elif m.active[j]:
             self._switch_active_set(m, sample, k, j)
-        m.stage = Stage.EMERGENCY
 
     def _switch_active_set(self, m: SupervisorOutput, sample: JointSample, k: int, failed_joint: int) -> None:
         q = sample.position
@@ -258,8 +267,8 @@ class SupervisorCore:
 
     def _check_remaining_path(self, m: SupervisorOutput, sample: JointSample) -> str | None:
         """Can the reconfigured robot reach the recovery target and follow the rest of the path?"""
-        if self.kinematics is None:
-            return None
+        if self.kinematics is None or not m.failed.any():
+            return None  # no failed actuator (partial failures compensated): the robot is the healthy one
         from ft_supervisor.planner_kinematics import check_path  # noqa: PLC0415
 
         locked = self.kinematics.locked_angles(m, sample.position)

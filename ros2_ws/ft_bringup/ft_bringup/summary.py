@@ -3,8 +3,8 @@
 Definitions (positions are the end effector's (x, y) in the world frame [m]):
 
 - ``stages``: the first full failure's failure / detected / emergency_end / recovery_end times [s sim];
-  ``failures``: every detected failure, full or partial (a compensated partial one has no stage II or
-  III: null), with its kind, estimated effectiveness (partial) and its score against the truth
+  ``failures``: every detected failure, full or partial (a compensated partial failure goes through
+  the same stages), with its kind, estimated effectiveness (partial) and its score against the truth
   (``ft_bringup.detection_scores``: true joint and onset, ``detection_latency_s`` = detected minus
   true onset, ``isolation_correct``, ``false_alarm``). ``true_failures``: every true failure and its
   first detection (null if missed); ``false_alarms``: how many detections had no failure behind them
@@ -16,8 +16,7 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 - ``internal_shock_nm``: per joint, the peak |effort(t) - effort_nominal(t)| over stages I and II of
   every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
   faults (None for failed joints; all None without failures).
-- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none;
-  with compensated partial failures only, from ``recovery.recovery_s`` after the last detection).
+- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none).
 - ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
   lasts the whole path).
 - A measure that has no finite value (e.g. the RMS after a recovery that never happened) is null.
@@ -40,14 +39,16 @@ from ft_supervisor.planner_core import build_planner_core
 
 
 def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
-    """One dict per detected full failure: joint, step and time of each stage boundary."""
+    """One dict per detected failure (full, or partial and compensated): joint, kind, step and time of
+    each stage boundary."""
     out: list[dict[str, Any]] = []
     for ev in rec.events:
         name = ev.get("event")
-        if name == "FAILURE_DETECTED" and ev.get("kind", "full") == "full":
+        if name == "FAILURE_DETECTED":
             out.append({"joint": ev["joint"], "failure": ev["failure_time_s"], "detected": ev["time_s"],
                         "emergency_end": None, "recovery_end": None, "failure_step": ev["failure_step"],
-                        "detected_step": ev["step"]})
+                        "detected_step": ev["step"], "kind": ev.get("kind", "full"),
+                        "effectiveness_estimated": ev.get("effectiveness")})
         elif name == "EMERGENCY_END" and out:
             out[-1]["emergency_end"] = ev["time_s"]
         elif name == "RECOVERY_END" and out:
@@ -62,15 +63,6 @@ def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
             f["target_path_time_s"] = float(rec.mode_field("target_path_time_s")[k, 0])
             f["path_time_offset_s"] = float(rec.mode_field("path_time_offset_s")[k, 0])
     return out
-
-
-def partial_failures(rec: RunRecord) -> list[dict[str, Any]]:
-    """One dict per detected partial failure the supervisor compensates (no stage cycle): joint, the
-    failure and detection times, the estimated effectiveness."""
-    return [{"joint": ev["joint"], "failure": ev["failure_time_s"], "detected": ev["time_s"], "emergency_end": None,
-             "recovery_end": None, "failure_step": ev["failure_step"], "detected_step": ev["step"],
-             "kind": "partial", "effectiveness_estimated": ev.get("effectiveness")}
-            for ev in rec.events if ev.get("event") == "FAILURE_DETECTED" and ev.get("kind") == "partial"]
 
 
 def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.ndarray:
@@ -120,12 +112,9 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     ref = reference_path(rec, tau)
     err = np.linalg.norm(rec.ee_pose[:, :2] - ref[:, :2], axis=1)
     t = rec.time_s
-    partial = partial_failures(rec)
-    first_fail = min([f["failure"] for f in timeline + partial], default=0.0)
+    first_fail = timeline[0]["failure"] if timeline else 0.0
     recovered = [f for f in timeline if f["recovery_end"] is not None]
     last_rec = recovered[-1]["recovery_end"] if recovered and len(recovered) == len(timeline) else None
-    if not timeline and partial:  # compensated only: back on the path one recovery time after detection
-        last_rec = partial[-1]["detected"] + s["recovery"]["recovery_s"]
     peak = float(np.nanmax(err[t >= first_fail])) if np.any(t >= first_fail) else float("nan")
     after = t >= last_rec if last_rec is not None else (t >= 0 if not timeline else np.zeros_like(t, bool))
     rms = float(np.sqrt(np.nanmean(err[after] ** 2))) if np.any(after) else float("nan")
@@ -135,7 +124,7 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         nominal = nominal_twin_effort(s)
         m = min(nominal.shape[0], rec.effort.shape[0])
         dev = np.abs(rec.effort[:m] - nominal[:m])
-        failed = {f["joint"] for f in timeline}
+        failed = {f["joint"] for f in timeline}  # full and partial
         window = np.zeros(m, dtype=bool)
         for f in timeline:
             end = f["emergency_end"] if f["emergency_end"] is not None else t[-1]
@@ -153,8 +142,8 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     scores = score(s, rec.events)
 
     def failure_entry(f: dict[str, Any]) -> dict[str, Any]:
-        entry = {"joint": f["joint"], "kind": f.get("kind", "full"), **stages(f)}
-        if f.get("kind") == "partial":
+        entry = {"joint": f["joint"], "kind": f["kind"], **stages(f)}
+        if f["kind"] == "partial":
             entry["effectiveness_estimated"] = f["effectiveness_estimated"]
         entry.update(scores["by_detection"].get((f["detected_step"], f["joint"]), {}))
         return entry
@@ -168,7 +157,7 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         "runner": runner,
         "robot": s["robot"]["kind"],
         "stages": stages(first),
-        "failures": [failure_entry(f) for f in sorted(timeline + partial, key=lambda f: f["detected_step"])],
+        "failures": [failure_entry(f) for f in timeline],
         "detection_method": s["detection"]["method"],
         "true_failures": scores["true_failures"],
         "false_alarms": len(scores["false_alarms"]),

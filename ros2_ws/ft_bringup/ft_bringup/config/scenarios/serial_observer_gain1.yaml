@@ -1,0 +1,15 @@
+# The paper's Fig. 5 case (phi3 fails at 4.7 s, gain set I, 1 % model error) with the
+# generalized-momentum detector instead of the 200 ms oracle: the supervisor finds and isolates the
+# failure from the measured joint states and its own commands (docs/DECISIONS.md), then brakes and
+# locks phi3 and recovers onto the original path.
+name: serial_observer_gain1
+description: Planar 4R, phi3 fails at 4.7 s, gain set I, 1 % model error, momentum-observer detection.
+robot:
+  kind: serial
+controller:
+  gains: I
+  model_error: {inertia: 0.01, com: 0.01}
+faults:
+  - {joint: phi3, time_s: 4.7, kind: full}
+detection: {method: momentum}
+recovery: {strategy: failure_point, emergency_s: 0.1, recovery_s: 0.5}
