@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from ft_bringup.detection_scores import score
 from ft_bringup.recovery_summary import recovery_summary
 from ft_bringup.run_integrity import integrity_summary
-from ft_bringup.detection_scores import score
 from ft_bringup.run_record import RunRecord
 from ft_supervisor.planner_core import build_planner_core
 
