@@ -13,6 +13,7 @@
   <exec_depend>ft_controller</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

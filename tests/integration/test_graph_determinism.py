@@ -120,3 +120,43 @@ def test_graph_and_direct_agree_with_sensor_noise(graph_api: Any, tmp_path: Path
     assert sorted(graph) == sorted(direct)
     worst = max(float(np.max(np.abs(graph[k] - direct[k]))) for k in direct)
     assert worst <= 1e-12, worst
+
+
+def residual_rows(mcap: Path) -> dict[int, np.ndarray]:
+    out: dict[int, np.ndarray] = {}
+    for m in read_messages(mcap, [T.RESIDUALS]):
+        row = np.asarray(decode(m.type_name, m.data).data)
+        out[int(row[0])] = row
+    return out
+
+
+def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any, tmp_path: Path) -> None:
+    """``detection.method: momentum``: the node graph detects the failure from what the supervisor
+    measures (it does not subscribe to /ft/fault_truth), and both layouts give the direct runner's
+    positions and residuals to 1e-12 and the same detection."""
+    from ft_bringup.detection_scores import score  # noqa: PLC0415
+    from ft_bringup.run_record import load_run  # noqa: PLC0415
+
+    sets = [x for x in graph_api.SHORT_FAILURE if not x.startswith("detection.")]
+    scenario = graph_api.load("serial_observer_gain1", sets)
+    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    runs, residuals, found = {}, {}, {}
+    for mode in ("separate", "composed", "direct"):
+        if mode == "direct":
+            run_direct(scenario, tmp_path / mode)
+        else:
+            rc = graph_runner.run_graph(scenario, tmp_path / mode, processes=mode, write_outputs=False,
+                                        peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+            assert rc == 0, mode
+        runs[mode] = positions(tmp_path / mode / "run.mcap", dt_ns)
+        residuals[mode] = residual_rows(tmp_path / mode / "run.mcap")
+        found[mode] = score(scenario, load_run(tmp_path / mode / "run.mcap").events)["true_failures"]
+    (failure,) = found["direct"]
+    assert failure["isolated_joint"] == "phi3" and 0 < failure["detection_latency_s"] <= 0.01
+    steps = sorted(runs["direct"])
+    for mode in ("separate", "composed"):
+        assert sorted(runs[mode]) == steps and sorted(residuals[mode]) == steps, mode
+        worst = max(float(np.max(np.abs(runs[mode][k] - runs["direct"][k]))) for k in steps)
+        worst_r = max(float(np.max(np.abs(residuals[mode][k] - residuals["direct"][k]))) for k in steps)
+        assert worst <= 1e-12 and worst_r <= 1e-12, (mode, worst, worst_r)
+        assert found[mode] == found["direct"], mode

@@ -19,8 +19,12 @@ from ft_bringup.paper_media import RECOVERING_VARIANTS, with_media, write_paper_
 from ft_bringup.strategy_report import limits_plan, strategy_plan, strategy_section
 from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
 
-SERIAL = ("serial_nominal", "serial_paper_gain1", "serial_paper_gain2", "serial_gain3", "serial_model_error_large")
-PARALLEL = ("parallel_nominal", "parallel_paper", "parallel_gain2")
+SERIAL = ("serial_nominal", "serial_paper_gain1", "serial_paper_gain2", "serial_gain3", "serial_model_error_large",
+          "serial_observer_gain1", "serial_observer_gain2")
+PARALLEL = ("parallel_nominal", "parallel_paper", "parallel_gain2", "parallel_observer")
+#: (run, the 200 ms run it stands beside): the momentum-observer detector instead of the oracle
+OBSERVER_ROWS = (("serial_observer_gain1", "serial_paper_gain1"), ("serial_observer_gain2", "serial_paper_gain2"),
+                 ("parallel_observer", "parallel_paper"))
 LATENCY_SWEEP_S = (0.02, 0.05, 0.1)
 
 
@@ -173,6 +177,7 @@ def claims_table(s: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
                 "Sec. 5, Fig. 5", _outcome(run),
                 "reproduced" if run["success"] else "not reproduced",
                 "success: no safe stop, EE RMS error after recovery and final EE error <= 1 cm")
+    _observer_rows(s, add)
     for name in ("serial_paper_gain1", "serial_paper_gain2"):
         sweep = [(lat, s.get(f"{name}_latency{int(lat * 1000)}ms")) for lat in LATENCY_SWEEP_S]
         sweep = [(lat, r) for lat, r in sweep if r]
@@ -230,6 +235,29 @@ def claims_table(s: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
             "reproduced" if all(better) else ("partly" if any(better) else "not reproduced"),
             "parallel lower on all three measures")
     return rows
+
+
+def _observer_rows(s: dict[str, dict[str, Any]], add: Any) -> None:
+    """(beyond the paper) the same cases with the momentum-observer detector beside the 200 ms oracle."""
+    for name, oracle in OBSERVER_ROWS:
+        run, base = s.get(name), s.get(oracle)
+        if not run:
+            continue
+        found = "; ".join(
+            f"{f['joint']} found as {f['isolated_joint']} ({f['detected_kind']}) "
+            f"{_fmt(None if f['detection_latency_s'] is None else 1000 * f['detection_latency_s'], ' ms', 3)} "
+            "after onset" for f in run.get("true_failures", []))
+        measured = (f"{found}; {_outcome(run)}; peak EE deviation {_fmt(run['peak_ee_deviation_m'], ' m', 3)}; "
+                    f"false alarms {run.get('false_alarms')}")
+        if base:
+            measured += f" (200 ms oracle: {'recovers' if base['success'] else 'fails'}, peak " \
+                        f"{_fmt(base['peak_ee_deviation_m'], ' m', 3)})"
+        serial = name.startswith("serial")
+        ok = run["success"] and (not serial or _value(run, "peak_ee_deviation_m") <= 0.05)
+        add(f"(beyond the paper) {oracle} with the momentum-observer detector (detection.method: momentum)",
+            "Sec. 5: 'fast detection ... represents a vital stage'", measured,
+            "met" if ok else "not met",
+            "every failure isolated right, success" + (", peak EE deviation <= 50 mm" if serial else ""))
 
 
 def render_markdown(rows: list[dict[str, str]], s: dict[str, dict[str, Any]], wall: float, runner: str) -> str:
