@@ -34,9 +34,9 @@ import numpy as np
 
 from ft_controller.coupling_control import steering_command
 from ft_controller.gains import Gains, gains_from_config
+from ft_controller.partial_compensation import compensate, distribution_weights
 from ft_controller.torque_limits import limited_computed_torque
 from ft_msgs_py.codes import Stage
-from ft_controller.partial_compensation import compensate, distribution_weights
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
 from ft_sim.manipulator import Manipulator
