@@ -93,7 +93,7 @@ class PlannerCore:
             self._last = q
             return self._out(step, q, qd, qdd, controlled, tau)
         k_d, k_e, k_r = mode.detected_step, mode.emergency_end_step, mode.recovery_end_step
-        if self.recovery is not None:
+        if self.recovery is not None and mode.failed.any():  # (partial failures only: below)
             return self._serial_after_detection(step, sample, mode, controlled, locked)
         if step < k_e:
             if self._hold_for != k_d:

@@ -245,7 +245,7 @@ class SupervisorCore:
     def _advance_stage(self, m: SupervisorOutput, k: int, sample: JointSample) -> None:
         if m.detected_step < 0:
             return
-        if self.serial_stages is not None:
+        if self.serial_stages is not None and m.failed.any():  # partial failures only, compensated: below
             self.serial_stages.advance(self, m, k, sample)
             return
         if k == m.emergency_end_step:
