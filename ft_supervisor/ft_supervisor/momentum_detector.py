@@ -114,6 +114,7 @@ class MomentumDetector:
             np.ones(len(coords), dtype=bool))
         over = (np.abs(r) > b) & monitored
         self._publishable(coords, r, b, over)
+        r = np.where(monitored, r, 0.0)  # a failed (locked) joint's row holds its brake and lock torques
         out: list[Detection] = []
         if k <= self._hold_until or prev_terms is None or self.obs.terms is None:
             self._r_prev = r.copy()

@@ -201,3 +201,15 @@ def test_momentum_fields_are_validated():
         load_scenario("serial_nominal", ["detection.observer_gain_per_s=0"])
     with pytest.raises(ScenarioError, match=r"detection\.debounce_steps"):
         load_scenario("serial_nominal", ["detection.debounce_steps=0"])
+
+
+def test_second_failure_after_reconfiguration_is_found():
+    """Serial arm: phi3 fails, is braked and locked; the detector goes on (the locked joint's row holds
+    the brake and lock torques and is left out) and finds phi4's failure 2.3 s later."""
+    s = load_scenario("serial_observer_gain1", ["faults=[{joint: phi3, time_s: 4.7, kind: full}, "
+                                                "{joint: phi4, time_s: 7.0, kind: full}]", "run.duration_s=7.03"])
+    steps = int(round(s["run"]["duration_s"] / s["run"]["dt_s"])) + 1
+    sup, _, _ = run_cores(s, steps)
+    assert [(d.joint, d.kind) for d in sup.detections] == [(2, "full"), (3, "full")]
+    assert 0 < sup.detections[0].detected_step - 4700 <= 10
+    assert 0 < sup.detections[1].detected_step - 7000 <= 20
