@@ -266,6 +266,9 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
     dt = float(scenario["run"]["dt_s"])
     num_steps = int(round(float(scenario["run"]["duration_s"]) / dt))
     label = f"graph[{processes}]"
+    from ft_bringup import orphans
+
+    orphans.clean_dead_runs()  # segments and temporary folders of runs whose processes are dead
     with graph_domain(domain_id) as dom:
         print(f"{label}: {scenario.get('name') or 'scenario'}: {num_steps} steps, domain {dom}, "
               f"output {out}", file=sys.stderr, flush=True)
@@ -442,6 +445,9 @@ def run_launch(args: argparse.Namespace) -> int:
     stop = node_common.StopRequest().install()
     try:
         with tempfile.TemporaryDirectory(prefix="ft_launch_") as tmp:
+            from ft_bringup.orphans import write_owner
+
+            write_owner(tmp)  # a later run removes it if we are killed
             out = Path(args.out) if args.out else Path(tmp)
             code = run_graph(scenario, out, args.domain_id, args.processes, peer_timeout_s=args.peer_timeout,
                              rate=args.rate, record=args.out is not None, hold_at_end=True,

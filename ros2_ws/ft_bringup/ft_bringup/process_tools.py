@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from ft_bringup import network
+from ft_bringup import network, orphans
 
 #: The variables that keep a process's DDS on loopback (``ft_bringup.network``, the default mode).
 LOCALHOST_DISCOVERY = network.network_env("loopback")
@@ -96,7 +96,8 @@ def start_process(
     log_path: str | os.PathLike | None = None,
     echo: TextIO | None = None,
 ) -> ManagedProcess:
-    """Start ``argv`` as the leader of a new session/process group; capture its merged output.
+    """Start ``argv`` as the leader of a new session/process group; capture its merged output. The
+    child gets SIGTERM when this process dies (``ft_bringup.orphans``).
 
     ``log_path``: also write the output there; ``echo``: also copy each line there, prefixed ``[name]``.
     """
@@ -112,6 +113,7 @@ def start_process(
         env=None if env is None else dict(env),
         cwd=cwd,
         start_new_session=True,
+        preexec_fn=orphans.child_preexec(os.getpid()),  # SIGTERM when we die, however (no orphans)
     )
     proc = ManagedProcess(name=name, argv=list(argv), popen=popen)
     if log_path is not None:
