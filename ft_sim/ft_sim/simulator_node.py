@@ -82,6 +82,7 @@ class SimulatorNode(LockstepNode):
         self.timing = StepTiming()
         self.complete = False
         self._last_wait_note = self.created_at
+        self._last_tick = self.created_at  # wall time of the previous tick (a stall of our own)
 
     # --- the lockstep ---------------------------------------------------------------------------
     def _answered(self, k: int) -> bool:
@@ -160,6 +161,7 @@ class SimulatorNode(LockstepNode):
         if self.finished or self.complete:
             return
         now = time.monotonic()
+        gap, self._last_tick = now - self._last_tick, now
         if self.step_k < 0:
             missing = self.ready.missing(self.peers)
             if self.readiness.reported and not missing:
@@ -175,6 +177,11 @@ class SimulatorNode(LockstepNode):
                 unmet = self.readiness.unmet()
                 self.get_logger().info(f"waiting for ready: {missing or 'own endpoints'} {unmet}")
             return
+        if gap > 0.5 * self.peer_timeout_s:  # this process itself did not run (stopped, starved)
+            self.published_at += gap  # the peers' time to answer counts from when we run again
+            self.get_logger().warning(
+                f"{T.SIMULATOR_NODE} itself did not run for {gap:.2f} s at step {self.step_k} (stopped or "
+                f"starved): the stall is the simulator's, not a peer's; the peers' timeout restarts")
         if now - self.published_at > self.peer_timeout_s:
             self._peer_timeout(now - self.published_at)
 

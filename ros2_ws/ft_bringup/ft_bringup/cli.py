@@ -100,7 +100,7 @@ def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id
     else:
         from ft_bringup.graph_runner import run_graph  # noqa: PLC0415
 
-        code = run_graph(scenario, out, domain_id=domain_id, processes=processes)
+        code = run_graph(scenario, out, domain_id=domain_id, processes=processes, check_domain=True)
         if code == EXIT_INTERRUPTED:
             print(f"ft run: what was recorded before the interruption is in {out}/run.mcap", file=sys.stderr)
             raise KeyboardInterrupt

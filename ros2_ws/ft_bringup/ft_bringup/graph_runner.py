@@ -221,7 +221,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
               echo: Any = None, stop: node_common.StopRequest | None = None,
               on_started: Callable[[process_tools.ProcessGroup], None] | None = None,
               node_overrides: Mapping[str, Mapping[str, Any]] | None = None, intra_process: bool = True,
-              read_only_records: bool = False) -> int:
+              read_only_records: bool = False, check_domain: bool = False) -> int:
     """Run ``scenario`` through the node graph into ``out_dir``; returns the exit code (0 = success).
 
     Writes out_dir/run.mcap (if ``record``), scenario.yaml, graph/ (params, logs, timing.json) and,
@@ -234,7 +234,8 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
     observer: ``extra_subscribers`` and the simulator's ``wait_for_nodes``); ``intra_process``: with
     ``composed``, the nodes' topics in-process (``ft_msgs_py.local_bus``), else over DDS only;
     ``read_only_records``: with ``composed``, the records the nodes share are read-only (a check that
-    no node changes what it published or received: it would raise).
+    no node changes what it published or received: it would raise); ``check_domain``: a ``domain_id``
+    on which another graph's nodes are seen is refused (``domain_check``; the CLI's ``--domain-id``).
     """
     if processes not in PROCESS_MODES:
         raise ValueError(f"--processes: expected one of {PROCESS_MODES}, got {processes!r}")
@@ -276,7 +277,8 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
 
         code, sim_rc, wall = _run_children(processes, graph_nodes, params, dom, graph_dir, dt, num_steps,
                                            label, echo, stop, on_started,
-                                           process_flags(intra_process, read_only_records), pace=float(rate))
+                                           process_flags(intra_process, read_only_records), pace=float(rate),
+                                           forced_domain=check_domain and domain_id is not None)
     if record and mcap_path.exists():
         code = _check_log(mcap_path, num_steps, sim_rc, code)
     timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
@@ -299,7 +301,8 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
                   dt: float, num_steps: int, label: str, echo: Any,
                   stop: node_common.StopRequest | None,
                   on_started: Callable[[process_tools.ProcessGroup], None] | None,
-                  composed_flags: Sequence[str] = (), pace: float = 0.0) -> tuple[int, int | None, float]:
+                  composed_flags: Sequence[str] = (), pace: float = 0.0,
+                  forced_domain: bool = False) -> tuple[int, int | None, float]:
     """Start, watch and stop the children; returns (code, simulator exit code, wall time [s])."""
     env = process_tools.graph_env(dom)
     own_stop = stop is None
@@ -313,6 +316,10 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
     main_name = COMPOSED_NAME if processes == "composed" else T.SIMULATOR_NODE
     try:
         monitor = Monitor(dom, dt, num_steps, label, pace)  # first, so that discovery finds it early
+        if forced_domain:
+            from ft_bringup.domain_check import refuse_if_in_use
+
+            refuse_if_in_use(dom, monitor.node, monitor.spin)
         for name, argv in _children(processes, graph_nodes, params, composed_flags):
             group.start(name, argv)
         main = group.procs[main_name]
@@ -451,7 +458,7 @@ def run_launch(args: argparse.Namespace) -> int:
             out = Path(args.out) if args.out else Path(tmp)
             code = run_graph(scenario, out, args.domain_id, args.processes, peer_timeout_s=args.peer_timeout,
                              rate=args.rate, record=args.out is not None, hold_at_end=True,
-                             write_outputs=args.out is not None, stop=stop)
+                             write_outputs=args.out is not None, stop=stop, check_domain=True)
     except GraphRunError as exc:
         print(f"ft launch: error: {exc}", file=sys.stderr)
         return exit_codes.FAILED
