@@ -338,7 +338,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "<scenario>") -> dic
     if not isinstance(robot, dict):
         raise ScenarioError(f"{source}: robot: must be a mapping (got {robot!r})")
     kind = robot.get("kind", "serial")
-    if kind not in ROBOT_DEFAULTS:
+    if not isinstance(kind, str) or kind not in ROBOT_DEFAULTS:
         raise ScenarioError(f"{source}: robot.kind: must be one of serial, fivebar (got {kind!r})")
     out = _fill(tree, SCHEMA, "", source, kind)
     _cross_checks(out, source)

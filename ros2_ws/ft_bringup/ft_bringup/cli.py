@@ -206,6 +206,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(text: str) -> str:
+    """``text`` with its control characters escaped (a value may hold a newline): one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     global _COMMAND
     words = list(sys.argv[1:] if argv is None else argv)
@@ -223,10 +228,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_report(args)
         return int(func(args) or 0)
     except (ScenarioError, CliError) as exc:
-        print(f"ft {args.command}: {exc}", file=sys.stderr)
+        print(f"ft {args.command}: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
     except ValueError as exc:  # bad arguments found below the CLI (e.g. --domain-id out of range)
-        print(f"ft {args.command}: {exc}", file=sys.stderr)
+        print(f"ft {args.command}: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_USAGE
     except RuntimeError as exc:  # a graph run that could not start or finish (GraphRunError)
         print(f"ft {args.command}: {exc}", file=sys.stderr)

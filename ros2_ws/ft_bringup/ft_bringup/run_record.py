@@ -82,9 +82,14 @@ def load_run(path: str | Path) -> RunRecord:
     if SCENARIO_KEY not in extra:
         raise RunLogError(f"{p}: no scenario in the log's metadata ('{EXTRA_METADATA_NAME}' record)")
     try:
-        scenario = validate_scenario(yaml.safe_load(extra[SCENARIO_KEY]), f"{p} (embedded scenario)")
+        embedded = yaml.safe_load(extra[SCENARIO_KEY])
+        if not isinstance(embedded, dict):
+            raise ScenarioError(f"{p} (embedded scenario): not a mapping (got {type(embedded).__name__})")
+        scenario = validate_scenario(embedded, f"{p} (embedded scenario)")
     except ScenarioError as exc:
         raise RunLogError(str(exc)) from None
+    except (yaml.YAMLError, ValueError, TypeError, RecursionError) as exc:
+        raise RunLogError(f"{p}: the embedded scenario is damaged ({type(exc).__name__})") from None
     n = len(scenario["robot"]["joint_names"])
     sup_size, des_size = supervisor_layout(n).size, desired_layout(n).size
     try:
