@@ -3,8 +3,8 @@
 The lockstep topics are reliable, keep-last with a deep queue and volatile: nothing may be dropped
 (every step's message is consumed exactly once), and a subscriber outside the lockstep (the recorder,
 an observer) may fall behind by up to ``LOCKSTEP_DEPTH`` messages -- about two paper runs -- without
-losing any. ``/clock`` is reliable depth 1 (compatible with the
-best-effort subscription that ``use_sim_time`` makes).
+losing any. ``/clock`` is reliable with the same depth (compatible with the best-effort depth-1
+subscription that ``use_sim_time`` makes; with depth 1 a recorder stalled for 3 s lost 1,515 of them).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ LOCKSTEP_QOS = QoSProfile(
 )
 CLOCK_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1,
+    depth=LOCKSTEP_DEPTH,  # the writer keeps what a stalled recorder has not yet acknowledged (was 1)
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -41,5 +41,5 @@ def run_failure(summary: Mapping[str, Any]) -> str | None:
         return f"the simulator stopped the plant: {summary['plant_safe_stop']}"
     lost = summary.get("recorder_lost_messages")
     if lost:
-        return f"the log lost {lost} message(s)"
+        return f"the log lost messages: {lost}"
     return None

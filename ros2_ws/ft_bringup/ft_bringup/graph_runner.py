@@ -345,6 +345,10 @@ def _run_children(processes: str, graph_nodes: list[str], params: dict[str, Path
                 print(f"{label}: error: the graph cannot start without {', '.join(p.name for p in dead)}; "
                       f"stopping it", file=sys.stderr, flush=True)
                 break
+            if any(p.name == T.RECORDER_NODE for p in dead):  # no log: stop as for any dead peer
+                print(f"{label}: error: the recorder died: stopping the graph (what it wrote is in the log; "
+                      f"ft recover repairs it)", file=sys.stderr, flush=True)
+                break
             at_end = monitor.sim_time_ns >= round(num_steps * dt * 1e9)
             stalled = time.monotonic() - monitor.last_progress_wall > STALL_TIMEOUT_S
             if announced_ready and not at_end and stalled:

@@ -52,6 +52,7 @@ class RunRecord:
     complete: bool = True
     run_info: dict[str, Any] = field(default_factory=dict)  # the RUN_END event (runner, wall_time_s), if logged
     damage: str | None = None  # what the log is missing (``log_damage``), None if nothing
+    clock_count: int = -1  # /clock messages in the log (-1: not counted)
 
     @property
     def n(self) -> int:
@@ -132,7 +133,8 @@ def load_run(path: str | Path) -> RunRecord:
     return RunRecord(p, scenario, dt, np.arange(count) * dt, pos, vel, eff, cmd, ee_rows, mode_rows, des_rows,
                      events, complete=count == expected and scanned.has_footer,
                      run_info=next((e for e in events if e.get("event") == "RUN_END"), {}),
-                     damage=describe_damage(scanned, count, expected))
+                     damage=describe_damage(scanned, count, expected),
+                     clock_count=len(scanned.by_topic(T.CLOCK)))
 
 
 def _last_of_each(keys: np.ndarray) -> np.ndarray:
