@@ -27,6 +27,14 @@ test: venv
 test-fast: venv
 	$(BIN)/python -m pytest -m "not graph" $(PYTEST_ARGS)
 
+# The full-size fuzz (1,200 scenario files and --set values, 150 runs, 150 corrupted logs) and soak
+# (50 graph runs with a random node killed or stopped); the default suite runs short versions.
+fuzz-full: venv
+	FT_FUZZ=full $(BIN)/python -m pytest -q -s tests/unit/test_cli_fuzz.py
+
+soak-full: venv
+	FT_SOAK=full $(BIN)/python -m pytest -q -s tests/integration/test_soak.py
+
 lint: venv
 	$(BIN)/ruff check .
 
