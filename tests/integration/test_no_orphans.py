@@ -85,13 +85,13 @@ def test_killed_launch_leaves_nothing_a_later_run_does_not_clean(domain_id: int)
     p = start_ft(domain_id, "launch", "serial_nominal", "--processes", "composed", "--rate", "1")
     try:
         assert wait_line(p, "all nodes ready"), p.output()
+        ours = set(Path(tempfile.gettempdir()).glob("ft_launch_*")) - before_tmp
+        assert ours and all((d / orphans.OWNER_FILE).exists() for d in ours)
         assert kill_and_watch(p) == [], p.output()
     finally:
         process_tools.stop_process(p, timeout_s=1.0)
-    left = set(Path(tempfile.gettempdir()).glob("ft_launch_*")) - before_tmp
-    assert left, "the killed launch left no temporary folder (nothing to test)"
-    orphans.clean_dead_temp()
-    assert not any(d.exists() for d in left)
+    orphans.clean_dead_temp()  # what a later run does first (another test's run may have done it already)
+    assert not any(d.exists() for d in ours)
     new_shm = set(os.listdir(orphans.SHM_DIR)) - before_shm
     orphans.clean_dead_shm(min_age_s=0.0)
     remaining = {n for n in new_shm if n.endswith("_el") and (orphans.SHM_DIR / n).exists()}
