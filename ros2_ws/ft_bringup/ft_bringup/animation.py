@@ -158,13 +158,14 @@ class _Drawing:
         self.joints = ax.scatter([], [], s=110, zorder=5, edgecolors="white", linewidths=1.0, **dynamic)
         base = frames[0].bases
         ax.scatter(base[:, 0], base[:, 1], marker="s", s=160, color="0.45", zorder=2)
-        for i, f in enumerate(failure_timeline(rec)):
+        failures = failure_timeline(rec)
+        for f in failures:
             k = min(int(round(f["failure"] / rec.dt_s)), len(rec.time_s) - 1)
             x, y = rec.ee_pose[k, :2]
             ax.plot([x], [y], marker="X", color=HEALTH_RGBA[2], ms=11, mec="white", zorder=6)
-            ax.annotate(f"{f['joint']} fails at {f['failure']:.2f} s", (x, y), xytext=(8, -14 if i % 2 == 0 else 8),
-                        textcoords="offset points", fontsize=8, color=HEALTH_RGBA[2], fontweight="bold",
-                        bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+        if failures:  # named beside the legend, where the arm cannot cover them
+            self.fig.text(0.715, 0.345, "\n".join(f"X {f['joint']} fails at {f['failure']:.2f} s" for f in failures),
+                          va="top", ha="left", fontsize=8, color=HEALTH_RGBA[2], fontweight="bold")
         # the right column: clock and stage, then the legend
         self.clock = self.fig.text(0.71, 0.86, "", va="top", ha="left", fontsize=11, family="monospace",
                                    bbox={"fc": "white", "ec": "0.7", "pad": 4}, **dynamic)
@@ -172,7 +173,7 @@ class _Drawing:
         handles += [ax.scatter([], [], s=60, color=HEALTH_RGBA[h], label=f"joint {HEALTH_NAMES[h]}")
                     for h in (0, 2, 3)]
         handles.append(ax.scatter([], [], s=160, color=BRAKE_RGBA, label="brake on"))
-        self.fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.70, 0.66), fontsize=8,
+        self.fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.70, 0.67), fontsize=8,
                         frameon=False, handlelength=1.8)
         self.ax = ax
         self.strip = strip
