@@ -24,7 +24,7 @@ def test_real_time_has_no_overrun_and_no_warning() -> None:
 
 
 def test_half_real_time_overruns_and_warns_once() -> None:
-    w = RateWatch(0.001)
+    w = RateWatch(0.001, hint="--processes composed")
     wall = _feed(w, 1.0, 0.0, 1.0, 0.0)
     _feed(w, 2.0, 1.0, 3.0, wall)  # then half real time for 2 s of sim time: 2 s behind
     assert (w.overruns, w.windows) == (4, 6)
@@ -32,6 +32,7 @@ def test_half_real_time_overruns_and_warns_once() -> None:
     assert math.isclose(w.rate_steps_s, 3000 / 5.0)
     first = w.warning()
     assert first is not None and "below real time" in first and w.warning() is None
+    assert first.endswith("(try --processes composed)")
 
 
 def test_pace_two_targets_two_thousand_steps() -> None:

@@ -139,7 +139,8 @@ class Monitor:
         self._first_clock: tuple[float, float] | None = None
         from ft_bringup.rate_watch import RateWatch
 
-        self.watch = RateWatch(dt_s, pace) if pace > 0 else None  # a paced run: is it keeping real time?
+        hint = "--processes composed, or a lower --rate" if "separate" in label else "a lower --rate"
+        self.watch = RateWatch(dt_s, pace, hint=hint) if pace > 0 else None  # a paced run: keeping real time?
         self.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS, self._on_diag, T.STATUS_QOS)
         self.node.create_subscription(String, T.EVENTS, self._on_event, T.STATUS_QOS)
 

@@ -11,6 +11,7 @@ the graph has fallen ``BEHIND_WARN_S`` behind (below real time beyond scheduling
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 OVERRUN_TOLERANCE = 0.02  # a window may take 2 % longer than its budget before it counts as an overrun
@@ -31,6 +32,7 @@ class RateWatch:
     windows: int = 0
     window_rate: float = float("nan")
     worst_behind_s: float = 0.0
+    hint: str = "a lower --rate"  # what the warning suggests
     _warned: bool = field(default=False, repr=False)
 
     @property
@@ -69,8 +71,8 @@ class RateWatch:
 
     def line(self) -> str:
         """'rate 998 steps/s (target 1000), last 0.5 s 1001, behind 3 ms, overruns 0/7'."""
-        return (f"rate {self.rate_steps_s:5.0f} steps/s (target {self.target_steps_s:.0f}), last "
-                f"{self.window_s:g} s {self.window_rate:5.0f}, behind {1e3 * self.behind_s:4.0f} ms, "
+        return (f"rate {_num(self.rate_steps_s)} steps/s (target {self.target_steps_s:.0f}), last "
+                f"{self.window_s:g} s {_num(self.window_rate)}, behind {1e3 * self.behind_s:4.0f} ms, "
                 f"overruns {self.overruns}/{self.windows}")
 
     def warning(self) -> str | None:
@@ -79,5 +81,8 @@ class RateWatch:
             return None
         self._warned = True
         return (f"below real time: {self.rate_steps_s:.0f} steps/s against {self.target_steps_s:.0f}, "
-                f"{1e3 * self.behind_s:.0f} ms behind; this machine cannot hold the pace in this layout "
-                "(try --processes composed, or a lower --rate)")
+                f"{1e3 * self.behind_s:.0f} ms behind; this machine cannot hold the pace here (try {self.hint})")
+
+
+def _num(x: float) -> str:
+    return "    -" if math.isnan(x) else f"{x:5.0f}"
