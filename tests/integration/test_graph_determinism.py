@@ -33,11 +33,14 @@ def positions(mcap: Path, dt_ns: int) -> dict[int, np.ndarray]:
 
 
 def markers(mcap: Path) -> dict[int, list[tuple[str, str, int, np.ndarray]]]:
-    """/ft/arm_markers by log time: (namespace, text, action, points) of every marker."""
+    """/ft/arm_markers by header stamp (the graph's recorder logs a message at its own sim clock, which
+    may be later): (namespace, text, action, points) of every marker."""
     out = {}
     for m in read_messages(mcap, [T.ARM_MARKERS]):
         msg = decode(m.type_name, m.data)
-        out[m.log_time_ns] = [(x.ns, x.text, x.action, np.array([[p.x, p.y, p.z] for p in x.points]).reshape(-1, 3))
+        stamp = stamp_ns(msg.markers[0].header.stamp)
+        assert stamp not in out and m.log_time_ns >= stamp
+        out[stamp] = [(x.ns, x.text, x.action, np.array([[p.x, p.y, p.z] for p in x.points]).reshape(-1, 3))
                               for x in msg.markers]
     return out
 
