@@ -44,6 +44,18 @@ def test_graph_children_and_runner_bind_loopback_only(tmp_path: Path, graph_api:
     finally:
         stop.set()
     assert code == 0
+    # a normal run logs one message of every per-step topic per step (item 7; /clock lost some before)
+    import json
+    from collections import Counter
+
+    from ft_bringup.bag import read_messages
+    from ft_msgs_py import topics as T
+
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    counts = Counter(m.topic for m in read_messages(tmp_path / "run.mcap"))
+    per_step = (T.CLOCK, T.JOINT_STATES, T.FAULT_TRUTH, T.EE_POSE, T.COMMANDS, T.SUPERVISOR_MODE)
+    assert {t: counts[t] for t in per_step} == dict.fromkeys(per_step, summary["steps"])
+    assert summary["recorder_lost_messages"] == {}
     assert set(seen) >= {"ft_simulator", "ft_controller", "ft_supervisor", "ft_planner", "ft_recorder", "runner"}
     for name, socks in seen.items():
         assert socks, f"{name}: no socket seen"

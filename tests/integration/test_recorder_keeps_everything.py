@@ -39,9 +39,10 @@ def _after_ready(group: process_tools.ProcessGroup, delay_s: float, action: Any)
     threading.Thread(target=run, daemon=True).start()
 
 
-@pytest.mark.parametrize("stall", [False, True], ids=["normal", "recorder-stopped-3s"])
-def test_every_message_of_every_topic_is_logged(tmp_path: Path, graph_api: Any, domain_id: int,
-                                                stall: bool) -> None:
+def test_every_message_is_logged_with_the_recorder_stopped_3s(tmp_path: Path, graph_api: Any,
+                                                              domain_id: int) -> None:
+    """(A normal run's counts: ``test_loopback_only``.)"""
+    stall = True
     scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=6.0"])
     done: list[bool] = []
 

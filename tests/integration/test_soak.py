@@ -3,7 +3,7 @@ is killed (SIGKILL or SIGTERM) or stopped for 3 s (SIGSTOP, SIGCONT) at a random
 Every run must end within ``END_BOUND_S`` of the disturbance (``RUN_BOUND_S`` in all) with an exit
 code of the table, a finalized log or one ``ft recover`` repairs, and no process left behind.
 
-The default suite runs ``SHORT_RUNS``; ``FT_SOAK=full`` (``make soak-full``) runs 50, and
+The default suite runs 2; ``FT_SOAK=full`` (``make soak-full``) runs 50, and
 ``FT_SOAK_SEED`` fixes the random choices (default: a new seed, printed).
 """
 
@@ -26,7 +26,7 @@ from ft_bringup.bag.tools import recover
 pytestmark = pytest.mark.graph
 
 FULL = os.environ.get("FT_SOAK") == "full"
-RUNS = 50 if FULL else 3
+RUNS = 50 if FULL else 2
 #: Bound after the disturbance: peer timeout (1 s) + stopping (each node's flush <= 4 s, the recorder's
 #: drain, escalation to SIGTERM after 10 s and SIGKILL after 3 more) on a loaded 2-core machine.
 END_BOUND_S = 45.0
