@@ -152,9 +152,12 @@ def check_continuation(window_s: float) -> float:
     return worst
 
 
-def seeds_false_alarms(seeds: int) -> dict[tuple[str, str], int]:
+def seeds_false_alarms(seeds: int, robots: list[str] | None = None) -> dict[tuple[str, str], int]:
+    """Detections in the fault-free runs of ``seeds`` noise seeds, per (robot, model error)."""
     out = {}
     for robot, name in ROBOTS.items():
+        if robots is not None and robot not in robots:
+            continue
         for error in ERRORS:
             count = 0
             for seed in range(seeds):
@@ -163,6 +166,8 @@ def seeds_false_alarms(seeds: int) -> dict[tuple[str, str], int]:
                 for _ in range(loop.sim.num_steps + 1):
                     loop.step()
                 count += len(loop.sup.detections)
+                print(f"  {robot} {error} seed {seed}: {len(loop.sup.detections)} detection(s), {count} so far",
+                      file=sys.stderr, flush=True)
             out[(robot, error)] = count
     return out
 
@@ -177,7 +182,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10, help="noise seeds of the fault-free runs (default 10)")
     ap.add_argument("--window", type=float, default=0.06, help="time after the onset a case runs [s]")
     ap.add_argument("--robots", default="serial,fivebar")
+    ap.add_argument("--no-grid", action="store_true", help="only the false alarms over --seeds noise seeds")
     args = ap.parse_args(argv)
+    if args.no_grid:
+        t0 = time.perf_counter()
+        fa = seeds_false_alarms(args.seeds, args.robots.split(","))
+        print(f"false alarms over {args.seeds} noise seeds (encoder noise), per (robot, error): {fa}")
+        print(f"wall {time.perf_counter() - t0:.0f} s")
+        return 0
     a, b, st = (float(x) for x in args.onsets.split(":"))
     onsets = [round(x, 6) for x in np.arange(a, b + 1e-9, st)]
     t0 = time.perf_counter()
@@ -222,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"partial cases reported as full: {len(wrong_kind)}; "
           f"fault-free runs with a detection: {sum(nominal_false.values())} {nominal_false}")
     if args.seeds:
-        fa = seeds_false_alarms(args.seeds)
+        fa = seeds_false_alarms(args.seeds, args.robots.split(","))
         print(f"false alarms over {args.seeds} noise seeds (encoder noise), per (robot, error): {fa}")
     print(f"wall {time.perf_counter() - t0:.0f} s")
     return 0
