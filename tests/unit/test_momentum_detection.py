@@ -213,3 +213,28 @@ def test_second_failure_after_reconfiguration_is_found():
     assert [(d.joint, d.kind) for d in sup.detections] == [(2, "full"), (3, "full")]
     assert 0 < sup.detections[0].detected_step - 4700 <= 10
     assert 0 < sup.detections[1].detected_step - 7000 <= 20
+
+
+def test_a_false_alarm_is_acted_on_and_counted(tmp_path):
+    """A detector told the model is exact (no declared uncertainty, no floor) while the controller's
+    model is 5 % / 10 % wrong: the model error itself crosses the bound in a fault-free run. The
+    supervisor acts on the alarm as on a failure (brake and lock, or a safe stop if no actuator explains
+    it) and the summary counts it as a false alarm."""
+    from ft_bringup.run_record import load_run  # noqa: PLC0415
+    from ft_bringup.summary import compute_summary  # noqa: PLC0415
+
+    s = load_scenario("serial_nominal", [*MOMENTUM, "controller.model_error.inertia=0.1",
+                                         "controller.model_error.com=0.05", "detection.model_uncertainty.inertia=0",
+                                         "detection.model_uncertainty.com=0", "detection.threshold_floor_nm=0",
+                                         "run.duration_s=0.5"])
+    simulate(s, tmp_path / "run.mcap")
+    rec = load_run(tmp_path / "run.mcap")
+    summary = compute_summary(rec)
+    assert summary["false_alarms"] >= 1
+    (first, *_) = summary["false_alarm_detections"]
+    names = [e["event"] for e in rec.events]
+    if first["joint"] is None:
+        assert summary["safe_stop"].startswith("failure detected but not isolated")
+    else:
+        assert "BRAKE_ENGAGED" in names and summary["failures"][0]["false_alarm"] is True
+    assert summary["success"] is False or summary["failures"]
