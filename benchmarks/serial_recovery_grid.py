@@ -57,6 +57,10 @@ def reason(summary: dict[str, Any]) -> str:
                 return short
         if "near singular" in stop or "singular" in stop:
             return "singular on the path (locked arm)"
+        if "not finite" in stop:
+            return "the arm diverged during the drift"
+        if stop.startswith("crash"):
+            return stop[:80]
         if "unreachable" in stop:
             return "out of reach (locked arm)"
         return stop[:60]
@@ -95,9 +99,10 @@ def run_case(case: tuple[str, str, float, float]) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         arrays = simulate(scenario)
-    except SafeStop as exc:
+    except Exception as exc:  # noqa: BLE001 -- a crash is an outcome of the grid, reported as such
+        stop = str(exc) if isinstance(exc, SafeStop) else f"crash: {type(exc).__name__}: {exc}"
         return {"strategy": strategy, "joint": joint, "onset_s": onset, "latency_s": latency,
-                "success": False, "reason": reason({"safe_stop": str(exc)}), "safe_stop": str(exc),
+                "success": False, "reason": reason({"safe_stop": stop}), "safe_stop": stop,
                 "rms_m": None, "final_m": None, "task": None, "reposition_s": None, "skipped_path_s": None,
                 "coupling_min": None, "wall_s": round(time.perf_counter() - t0, 2)}
     s = compute_summary(arrays.record(scenario))
@@ -169,8 +174,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--latencies", nargs="+", type=float, default=list(LATENCIES))
     ap.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=list(STRATEGIES))
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--json", type=Path, help="write every run's outcome here")
+    ap.add_argument("--json", type=Path, help="write every run's outcome here (and, as they come, to "
+                    "JSON.partial.jsonl)")
+    ap.add_argument("--tables-from", type=Path, help="only print the tables of a saved --json or .partial.jsonl")
     args = ap.parse_args(argv)
+    if args.tables_from:
+        text = args.tables_from.read_text()
+        saved = json.loads(text) if text.lstrip().startswith("[") else [json.loads(x) for x in text.splitlines() if x]
+        print_tables(saved, [st for st in STRATEGIES if any(r["strategy"] == st for r in saved)])
+        return 0
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.with_suffix(".partial.jsonl").write_text("")
     cases = [(st, j, o, lat) for lat in args.latencies for j in args.joints for o in args.onsets
              for st in args.strategies]
     t0 = time.perf_counter()
@@ -178,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for i, r in enumerate(pool.map(run_case, cases, chunksize=1)):
             results.append(r)
+            if args.json:
+                with args.json.with_suffix(".partial.jsonl").open("a") as f:
+                    f.write(json.dumps(r) + "\n")
             print(f"[{i + 1}/{len(cases)}] {r['strategy']} {r['joint']} {r['onset_s']:g} s "
                   f"{r['latency_s'] * 1000:.0f} ms: {'ok' if r['success'] else r['reason']}",
                   file=sys.stderr, flush=True)

@@ -100,6 +100,9 @@ class RecoveryPlanner:
         ``end_step`` (failure point: a constant; rejoin: the original clock at the end). ``tasks``: the
         tasks allowed (after a repositioning: the one its lock angle was chosen for)."""
         q = sample.position
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(sample.velocity))):
+            return RecoveryPlan("refuse", start_step, start_step,
+                                problem="the measured state is not finite (the arm diverged before the plan)")
         locked = {int(j): float(q[j]) for j in np.flatnonzero(failed)}
         idx = [int(i) for i in np.flatnonzero(active)]
         tau0 = target_for(start_step + self.recovery_steps)

@@ -109,3 +109,11 @@ def test_reposition_refused_with_its_reason(override: str, reason: str) -> None:
                    allow_reposition=True)
     assert plan.kind == "refuse"
     assert "repositioning refused" in plan.problem and reason in plan.problem, plan.problem
+
+
+def test_a_diverged_state_is_refused_not_planned() -> None:
+    rp = planner("recovery.strategy=reposition")
+    s = sample_at(rp, 5.0, LOCK_AFTER_200MS)
+    s.position[1] = np.nan
+    plan = rp.plan(s, FAILED, ACTIVE, 5000, failure_point, allow_reposition=True)
+    assert plan.kind == "refuse" and "not finite" in plan.problem
