@@ -39,7 +39,7 @@ import numpy as np
 from ft_controller.coupling_control import steering_command
 from ft_controller.gains import gains_from_config
 from ft_msgs_py.samples import JointSample
-from ft_supervisor.planar_kinematics import LockedChain
+from ft_supervisor.planar_kinematics import LockedChain, PlanarChain
 from ft_supervisor.planner_kinematics import check_path
 from ft_supervisor.position_ik import reach_margin
 from ft_supervisor.serial_recovery import coupling_measure
@@ -120,9 +120,10 @@ class Repositioner:
         self.torque_limits = torque_limits
         self.rejoin = rejoin
 
-    def margin_profile(self, task: str, locked: Mapping[int, float], poses: np.ndarray) -> np.ndarray:
-        """Reach margin [m] of each path pose for the arm locked at ``locked`` (see ``pose_margin``)."""
-        lc = LockedChain(self.kin_chain, dict(locked))
+    @staticmethod
+    def margin_profile(chain: PlanarChain, task: str, locked: Mapping[int, float], poses: np.ndarray) -> np.ndarray:
+        """Reach margin [m] of each path pose for ``chain`` locked at ``locked`` (see ``pose_margin``)."""
+        lc = LockedChain(chain, dict(locked))
         return pose_margin(lc, poses) if task == "pose" else reach_margin(lc, poses[:, :2])
 
     def plan(self, rp: Any, sample: JointSample, failed: np.ndarray, active: np.ndarray, start_step: int,
@@ -136,7 +137,6 @@ class Repositioner:
         if len(joints) != 1:
             return refuse(f"it steers one failed joint, {len(joints)} have failed")
         j = int(joints[0])
-        self.kin_chain = rp.kin.chain
         q0 = sample.position.copy()
         theta0 = float(q0[j])
         tau_target = target_for(start_step)
@@ -152,7 +152,7 @@ class Repositioner:
         for order, delta in enumerate(deltas.tolist()):
             locked = {j: theta0 + delta}
             for t_order, task in enumerate(rp.tasks()):
-                margin = self.margin_profile(task, locked, poses)
+                margin = self.margin_profile(rp.kin.chain, task, locked, poses)
                 tail = np.minimum.accumulate(margin[::-1])[::-1]  # min of margin[i:]
                 best_margin = max(best_margin, float(tail[0]))
                 ok = np.flatnonzero(tail >= self.margin_m)
