@@ -39,3 +39,15 @@ def test_section_shows_each_outcome_and_how() -> None:
     assert "recovers: RMS after recovery 3.9 mm" in row and "in 0.3 s" in row and "coupling min 0.8" in row
     assert "serial_paper_gain2" not in text  # not run: no row
     assert "stretched x1.25 to 0.625 s" in text and "| yes |" in text
+
+
+def test_a_refusal_is_shortened_to_where_each_task_leaves_the_reach() -> None:
+    stop = ("recovery impossible: pose: path point at path time 4.700 s unreachable for the reconfigured robot "
+            "(pose task): pose [3.6 1.5 0.66] out of reach: wrist point is 0.42 m beyond the outer reach 2.54 m "
+            "(distance 2.96 m from the base offset); position: path point at path time 4.700 s unreachable for "
+            "the reconfigured robot (position task): position [3.6 1.5] out of reach: 3.91 m from the base "
+            "offset, reachable [0, 3.54] m")
+    row = "\n".join(strategy_section({"serial_paper_gain1_paper": summary(False, stop)}))
+    assert ("refused: pose out of reach from path time 4.700 s (wrist point is 0.42 m beyond the outer reach "
+            "2.54 m); position out of reach from path time 4.700 s (3.91 m from the base offset, reachable "
+            "[0, 3.54] m)") in row

@@ -10,6 +10,7 @@ nominal run's peak torque per joint, the phi3 case at 20 ms detection (paper sch
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 STRATEGY_SETS: dict[str, list[str]] = {
@@ -64,6 +65,19 @@ def _how(s: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
+def _short_reason(stop: str) -> str:
+    """The reason of a safe stop, shortened for a table cell: a repositioning's own reason, else per task
+    where the path is first out of reach and by how much."""
+    if "; repositioning refused: " in stop:
+        return stop.split("; repositioning refused: ")[-1][:160].replace("|", "/")
+    found = re.findall(r"(pose|position): path point at path time ([\d.]+) s unreachable[^:]*: (?:\w+ )?"
+                       r"\[[^\]]*\] out of reach: ([^;]*)", stop)
+    if found:
+        return "; ".join(f"{task} out of reach from path time {t} s ({detail.split(' (')[0][:90]})"
+                         for task, t, detail in found)
+    return stop[:160].replace("|", "/")
+
+
 def _cell(s: dict[str, Any] | None) -> str:
     if s is None:
         return "not run"
@@ -71,7 +85,7 @@ def _cell(s: dict[str, Any] | None) -> str:
         return (f"recovers: RMS after recovery {_mm(s['ee_rms_error_after_recovery_m'])}, "
                 f"final {_mm(s['final_ee_error_m'])}")
     if s["safe_stop"]:
-        return "refused: " + s["safe_stop"].split("; repositioning refused: ")[-1][:160].replace("|", "/")
+        return "refused: " + _short_reason(s["safe_stop"])
     return (f"fails: RMS after recovery {_mm(s['ee_rms_error_after_recovery_m'])}, "
             f"final {_mm(s['final_ee_error_m'])}")
 
