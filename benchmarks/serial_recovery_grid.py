@@ -52,7 +52,8 @@ def reason(summary: dict[str, Any]) -> str:
                            ("coupling too weak", "coupling too weak"),
                            ("torque limits", "torque limits"),
                            ("does not arrive", "steering does not arrive"),
-                           ("steers one failed joint", "more than one failed joint")):
+                           ("steers one failed joint", "more than one failed joint"),
+                           ("lets the inverse kinematics follow", "no lock angle with the margin passes the IK check")):
             if key in stop:
                 return short
         if "near singular" in stop or "singular" in stop:

@@ -33,7 +33,9 @@ from ft_supervisor.trajectories import QuinticSegment
 TASKS = ("pose", "position", "auto")
 STRETCH_FACTOR = 1.25
 TORQUE_MARGIN = 0.8
-TORQUE_SAMPLES = 41  # points of the recovery polynomial where the torque is predicted
+TORQUE_SAMPLES = 41
+DIVERGED_RAD = 1e4  # |q| [rad] (1600 turns) beyond which the state counts as diverged
+DIVERGED_RAD_S = 1e4  # |qd| [rad/s]  # points of the recovery polynomial where the torque is predicted
 
 
 @dataclass
@@ -103,6 +105,12 @@ class RecoveryPlanner:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(sample.velocity))):
             return RecoveryPlan("refuse", start_step, start_step,
                                 problem="the measured state is not finite (the arm diverged before the plan)")
+        q_max, qd_max = float(np.max(np.abs(q))), float(np.max(np.abs(sample.velocity)))
+        if q_max > DIVERGED_RAD or qd_max > DIVERGED_RAD_S:
+            return RecoveryPlan("refuse", start_step, start_step,
+                                problem=f"the measured state is not finite in any physical sense (max |q| "
+                                        f"{q_max:.3g} rad, max |qd| {qd_max:.3g} rad/s): the arm diverged "
+                                        "before the plan")
         locked = {int(j): float(q[j]) for j in np.flatnonzero(failed)}
         idx = [int(i) for i in np.flatnonzero(active)]
         tau0 = target_for(start_step + self.recovery_steps)

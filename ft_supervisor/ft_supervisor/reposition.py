@@ -160,13 +160,16 @@ class Repositioner:
                     ranked.append((int(ok[0]), order, t_order, theta0 + delta, task, float(tail[ok[0]])))
         ranked.sort()
         tried: list[str] = []
+        ik_problems: list[str] = []
         geometric = 0
         for i0, _, _, theta, task, margin in ranked:
             locked = {j: theta}
             q_guess = q0.copy()
             q_guess[j] = theta
             tau_join = float(taus[i0])
-            if check_path(rp.kin, tau_join, rp.trajectory_end_s, idx, locked, q_guess, task=task) is not None:
+            problem = check_path(rp.kin, tau_join, rp.trajectory_end_s, idx, locked, q_guess, task=task)
+            if problem is not None:
+                ik_problems.append(f"{math.degrees(theta):.1f} deg ({task}): {problem}")
                 continue
             geometric += 1
             found = self._steer(j, q0, sample.velocity, theta)
@@ -183,6 +186,9 @@ class Repositioner:
                                     problem=reason, reposition=plan)
             if geometric >= MAX_STEERED_CANDIDATES:
                 break
+        if geometric == 0 and ranked:
+            return refuse(f"no lock angle of joint {j} with the reach margin lets the inverse kinematics follow "
+                          f"the rest of the path ({len(ranked)} angles tried), e.g. {ik_problems[0]}")
         if geometric == 0:
             where = "from any later path point" if self.rejoin else "from the failure point"
             return refuse(f"out of reach even with repositioning: no lock angle of joint {j} keeps the rest "

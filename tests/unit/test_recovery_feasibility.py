@@ -117,3 +117,6 @@ def test_a_diverged_state_is_refused_not_planned() -> None:
     s.position[1] = np.nan
     plan = rp.plan(s, FAILED, ACTIVE, 5000, failure_point, allow_reposition=True)
     assert plan.kind == "refuse" and "not finite" in plan.problem
+    s.position[1] = 1e88  # finite, but a joint that spun up without bound during the drift
+    plan = rp.plan(s, FAILED, ACTIVE, 5000, failure_point, allow_reposition=True)
+    assert plan.kind == "refuse" and "diverged" in plan.problem
