@@ -26,6 +26,7 @@ import pinocchio as pin
 from ft_sim.actuators import ActuatorBank
 from ft_sim.fivebar import FiveBarModel, leg_kinematics
 from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, check_plant_timing, joint_vector
+from ft_sim.plant_guard import check_new_state
 
 _PROJECTION_TOL_M = 1e-13
 _PROJECTION_MAX_ITER = 8
@@ -45,6 +46,7 @@ class FiveBarPlant:
         substeps: int = 1,
         viscous_friction: np.ndarray | None = None,
         coulomb_friction: np.ndarray | None = None,
+        max_speed_rad_s: float = math.inf,
     ) -> None:
         n = model.n
         check_plant_timing(n, dt_s, substeps, actuators)
@@ -57,6 +59,7 @@ class FiveBarPlant:
         self.substeps = int(substeps)
         self.actuators = actuators
         self.brake = brake  # kept for interface parity; never used
+        self.max_speed_rad_s = float(max_speed_rad_s)  # plant_guard: a faster step is refused
         self.viscous_friction = joint_vector(
             "viscous_friction", 0.0 if viscous_friction is None else viscous_friction, n, nonneg=True
         )
@@ -201,7 +204,8 @@ class FiveBarPlant:
     def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray | None = None) -> None:
         """Advance one control period with ``tau_cmd`` [N m] held; ``brake_cmd`` is ignored (the
         five-bar never brakes) but, if given, must have one entry per joint. ValueError on a wrong
-        shape or a non-finite torque."""
+        shape or a non-finite torque; ``plant_guard.PlantDiverged`` (state unchanged) if the step would make
+        the state non-finite or a joint faster than ``max_speed_rad_s``."""
         n = self.n
         tau = np.asarray(tau_cmd, dtype=float)
         if tau.shape != (n,):
@@ -247,10 +251,7 @@ class FiveBarPlant:
             qn = [q[i] + h6 * (qd[i] + 2.0 * (v2[i] + v3[i]) + v4[i]) for i in r]
             qdn = [qd[i] + h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i]) for i in r]
             q, qd = self._project(qn, qdn)
-        if not all(math.isfinite(x) for x in q + qd):
-            raise FloatingPointError(
-                f"five-bar state became non-finite at step {k} (singular configuration?)"
-            )
+        check_new_state(q, qd, k, self.joint_names, self.max_speed_rad_s)  # PlantDiverged, state unchanged
         self.q = np.array(q)
         self.qd = np.array(qd)
         self.step_index = k + 1

@@ -23,6 +23,7 @@ the joint locked: a joint braked at step k while already slower than the lock sp
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,6 +34,7 @@ from ft_sim.actuators import ActuatorBank
 from ft_sim.brake import BrakeModel
 from ft_sim.integrators import RK4_WEIGHTS, rk4_second_order
 from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, check_plant_timing, joint_vector
+from ft_sim.plant_guard import check_new_state
 from ft_sim.robot_model import RobotDynamics
 
 _HEALTHY = int(ActuatorHealth.HEALTHY)
@@ -53,6 +55,7 @@ class SerialPlant:
         substeps: int = 1,
         viscous_friction: np.ndarray | None = None,
         coulomb_friction: np.ndarray | None = None,
+        max_speed_rad_s: float = math.inf,
     ) -> None:
         n = dynamics.n
         check_plant_timing(n, dt_s, substeps, actuators)
@@ -69,6 +72,7 @@ class SerialPlant:
         coul = 0.0 if coulomb_friction is None else coulomb_friction
         self.viscous_friction = joint_vector("viscous_friction", visc, n, nonneg=True)  # [N m s/rad]
         self.coulomb_friction = joint_vector("coulomb_friction", coul, n, nonneg=True)  # [N m]
+        self.max_speed_rad_s = float(max_speed_rad_s)  # plant_guard: a faster step is refused
         self.step_index = 0
         self.locked = np.zeros(n, dtype=bool)
         self.braked = np.zeros(n, dtype=bool)  # brakes that acted over the last interval
@@ -151,7 +155,9 @@ class SerialPlant:
         """Advance one control period with torque ``tau_cmd`` [N m] held and brakes ``brake_cmd`` (bool).
 
         A brake acts only on an unlocked joint whose actuator is FAILED or PARTIAL; on a healthy
-        joint the command is ignored. Raises ValueError on a wrong shape or a non-finite torque.
+        joint the command is ignored. Raises ValueError on a wrong shape or a non-finite torque, and
+        ``plant_guard.PlantDiverged`` (state unchanged) if the step would make the state non-finite
+        or a joint faster than ``max_speed_rad_s``.
         """
         n = self.n
         tau = np.asarray(tau_cmd, dtype=float)
@@ -237,6 +243,8 @@ class SerialPlant:
                     self.brake_torque = mean
                 else:
                     self.brake_torque[self._free] = mean
+        check_new_state(q, qd, self.step_index, self.joint_names, self.max_speed_rad_s,
+                        None if self._all_free else self._free)
         if self._all_free:
             self.q, self.qd = q, qd
         else:

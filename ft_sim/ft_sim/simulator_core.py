@@ -8,7 +8,10 @@ and required locks).
 NaN guard: a command that is not n finite numbers never reaches the plant. The simulator records
 an ``INVALID_COMMAND`` event and goes to a safe stop: every joint is braked to a standstill at once
 and held (an ideal holding brake: the plant is no longer integrated, its velocities read 0).
-``safe_stop(reason)`` does the same for a lost peer.
+``safe_stop(reason)`` does the same for a lost peer. State guard (``plant_guard``): a step whose new
+state would be non-finite or faster than ``MAX_JOINT_SPEED_RAD_S`` is refused by the plant (its state stays
+that of the step before); the simulator records a ``PLANT_DIVERGED`` event (joint, speed, command) and
+goes to the same safe stop, the reason naming step, joint and speed.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.brake import BrakeModel
+from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged
 from ft_sim.robots import initial_joint_positions
 from ft_sim.sensors import SensorModel
 
@@ -104,7 +108,15 @@ class SimulatorCore:
             if speed > 0.0:
                 self._events.append(self._event_dict(self.step_index, "FORCED_LOCK",
                                                      joint=self.joint_names[j], speed_rad_s=speed))
-        self.plant.step(tau, mode.brake)
+        try:
+            self.plant.step(tau, mode.brake)
+        except PlantDiverged as exc:  # the plant kept the state before the step
+            joint = self.joint_names[exc.joint] if exc.joint >= 0 else None
+            self._events.append(self._event_dict(self.step_index, "PLANT_DIVERGED", joint=joint,
+                                                 speed_rad_s=exc.speed_rad_s if np.isfinite(exc.speed_rad_s)
+                                                 else None, command=[repr(float(x)) for x in tau]))
+            self.safe_stop(f"plant state diverged at step {self.step_index}: {exc.detail} "
+                           f"(command up to {float(np.max(np.abs(tau))):.4g} N m)")
         self.step_index += 1
 
     def locked_health(self) -> np.ndarray:
@@ -147,12 +159,14 @@ def build_simulator_core(scenario: Mapping[str, Any]) -> SimulatorCore:
         from ft_sim.serial_plant import SerialPlant  # noqa: PLC0415
 
         plant = SerialPlant(serial_dynamics(robot), q0, qd0, dt, actuators, brake=brake,
-                            substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb)
+                            substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb,
+                            max_speed_rad_s=MAX_JOINT_SPEED_RAD_S)
     else:
         from ft_sim.fivebar_plant import FiveBarPlant  # noqa: PLC0415
         from ft_sim.robots import build_manipulator  # noqa: PLC0415
 
         plant = FiveBarPlant(build_manipulator(robot), q0, qd0, dt, actuators, brake=brake,
-                             substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb)
+                             substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb,
+                            max_speed_rad_s=MAX_JOINT_SPEED_RAD_S)
     num_steps = int(round(run["duration_s"] / dt))
     return SimulatorCore(plant, SensorModel(**scenario["sensors"]), num_steps)
