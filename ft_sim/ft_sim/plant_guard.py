@@ -54,11 +54,13 @@ def check_new_state(q: np.ndarray | Sequence[float], qd: np.ndarray | Sequence[f
     if isinstance(qd, list):  # the five-bar's lists: finite sums first (max() is not NaN-safe)
         if math.isfinite(sum(q) + sum(qd)) and max(map(abs, qd)) <= max_speed_rad_s:
             return
-    elif float(np.abs(qd).max()) <= max_speed_rad_s and math.isfinite(float(np.sum(q))):  # NaN fails <=
-        return
+    elif qd @ qd <= max_speed_rad_s * max_speed_rad_s and math.isfinite(q @ q):  # NaN fails <=
+        return  # ||qd|| within the bound bounds every |qd_j| (one dot product a step: the fast path)
     speed = np.abs(np.asarray(qd, dtype=float))
     top = float(np.max(speed))
     qa = np.asarray(q, dtype=float)
+    if top <= max_speed_rad_s and np.isfinite(qa).all() and math.isfinite(float(np.sum(qa))):
+        return  # the norm was above the bound, no single joint is
     bad_q = ~np.isfinite(qa)
     bad_v = ~np.isfinite(speed) | (speed > max_speed_rad_s)
     local = int(np.flatnonzero(bad_v)[0]) if bad_v.any() else int(np.flatnonzero(bad_q)[0]) if bad_q.any() else -1
