@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from ft_bringup import cli, exit_codes
 
@@ -25,9 +26,15 @@ def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def corrupted(log: Path, tmp: Path) -> Path:
-    """A copy with bytes flipped in the middle of the file (a chunk's data: CRC/decompression fails)."""
+    """A copy with bytes flipped in the middle of the middle chunk's compressed records (its CRC or its
+    decompression fails), wherever that chunk lies in the file: the middle of the file itself may fall
+    on a record header or a message index, whose damage reads otherwise."""
+    with log.open("rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    chunk = chunks[len(chunks) // 2]
+    assert chunk.chunk_length > 1024, "the middle chunk is too small to hold a damaged middle"
     data = bytearray(log.read_bytes())
-    mid = len(data) // 2
+    mid = chunk.chunk_start_offset + chunk.chunk_length // 2
     for i in range(mid, mid + 16):
         data[i] ^= 0x5A
     p = tmp / "corrupt.mcap"
