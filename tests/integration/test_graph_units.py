@@ -301,7 +301,7 @@ IGNORES_SIGINT = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_
 def test_stop_escalates_from_sigint_to_sigterm() -> None:
     p = process_tools.start_process("stubborn", [sys.executable, "-c", IGNORES_SIGINT])
     try:
-        deadline_ok = _wait_line(p, "up")
+        deadline_ok = p.wait_for_line("up")
         assert deadline_ok
         rc = process_tools.stop_process(p, timeout_s=0.5)
     finally:
@@ -339,7 +339,7 @@ def test_teardown_watchdog_ends_a_hung_teardown_with_its_code() -> None:
 def test_teardown_watchdog_is_armed_by_a_signal_the_blocked_loop_never_sees(sig: int) -> None:
     p = process_tools.start_process("blocked", [sys.executable, "-c", HANGS_AFTER_A_SIGNAL])
     try:
-        assert _wait_line(p, "up")
+        assert p.wait_for_line("up")
         p.popen.send_signal(sig)
         rc = p.popen.wait(timeout=15)
     finally:
@@ -357,18 +357,6 @@ def test_graph_env_is_isolated() -> None:
     with pytest.raises(ValueError, match="domain_id"):
         process_tools.graph_env(300)
 
-
-def _wait_line(p: process_tools.ManagedProcess, text: str, timeout_s: float = 30.0) -> bool:
-    import time
-
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if any(text in line for line in list(p.lines)):
-            return True
-        if not p.running():
-            return False
-        time.sleep(0.05)
-    return False
 
 
 # --- node processes: clean exit on signals -------------------------------------------------------

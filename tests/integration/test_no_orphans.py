@@ -38,14 +38,6 @@ def start_ft(domain_id: int, *args: str) -> process_tools.ManagedProcess:
     return process_tools.start_process("ft", argv, env=process_tools.graph_env(domain_id))
 
 
-def wait_line(p: process_tools.ManagedProcess, text: str, timeout_s: float = 120.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and p.running():
-        if any(text in line for line in list(p.lines)):
-            return True
-        time.sleep(0.1)
-    return False
-
 
 def kill_and_watch(p: process_tools.ManagedProcess) -> list[int]:
     """SIGKILL ``p`` (only it); returns its children's pids still alive after END_WITHIN_S."""
@@ -67,7 +59,7 @@ def test_killed_graph_run_leaves_no_process_and_a_finalized_log(tmp_path: Path, 
     p = start_ft(domain_id, "run", "serial_nominal", "--runner", "graph", "--set", "run.duration_s=60",
                  "--out", str(tmp_path), "--no-figures")
     try:
-        assert wait_line(p, "all nodes ready"), p.output()
+        assert p.wait_for_line("all nodes ready", 120.0), p.output()
         time.sleep(1.0)
         assert kill_and_watch(p) == [], p.output()
     finally:
@@ -84,7 +76,7 @@ def test_killed_launch_leaves_nothing_a_later_run_does_not_clean(domain_id: int)
     before_shm = set(os.listdir(orphans.SHM_DIR))
     p = start_ft(domain_id, "launch", "serial_nominal", "--processes", "composed", "--rate", "1")
     try:
-        assert wait_line(p, "all nodes ready"), p.output()
+        assert p.wait_for_line("all nodes ready", 120.0), p.output()
         ours = set(Path(tempfile.gettempdir()).glob("ft_launch_*")) - before_tmp
         assert ours and all((d / orphans.OWNER_FILE).exists() for d in ours)
         assert kill_and_watch(p) == [], p.output()

@@ -21,14 +21,6 @@ from ft_msgs_py import topics as T
 pytestmark = pytest.mark.graph
 
 
-def _wait_line(p: process_tools.ManagedProcess, text: str, timeout_s: float = 120.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and p.running():
-        if any(text in line for line in list(p.lines)):
-            return True
-        time.sleep(0.05)
-    return False
-
 
 def test_a_stopped_simulator_is_named_not_its_peers(tmp_path: Path, graph_api: Any, domain_id: int) -> None:
     scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=5.0"])
@@ -38,7 +30,7 @@ def test_a_stopped_simulator_is_named_not_its_peers(tmp_path: Path, graph_api: A
         sim = group.procs[T.SIMULATOR_NODE]
 
         def run() -> None:
-            if _wait_line(sim, "graph ready"):
+            if sim.wait_for_line("graph ready", 120.0):
                 time.sleep(1.0)
                 os.killpg(sim.pid, signal.SIGSTOP)
                 time.sleep(3.0)
@@ -63,7 +55,7 @@ def test_forced_domain_in_use_is_refused_and_launch_ctrl_c_is_130(tmp_path: Path
             "--rate", "1", "--domain-id", str(domain_id)]
     launch = process_tools.start_process("ft_launch", argv, env=process_tools.graph_env(domain_id))
     try:
-        assert _wait_line(launch, "all nodes ready"), launch.output()
+        assert launch.wait_for_line("all nodes ready", 120.0), launch.output()
         t0 = time.monotonic()
         code = cli.main(["run", "serial_nominal", "--runner", "graph", "--domain-id", str(domain_id),
                          "--out", str(tmp_path / "second"), "--no-figures", "--quiet"])

@@ -68,6 +68,20 @@ class ManagedProcess:
     def tail(self, n: int = 20) -> str:
         return "\n".join(list(self.lines)[-n:])
 
+    def wait_for_line(self, text: str, timeout_s: float = 30.0, poll_s: float = 0.05) -> bool:
+        """True once a captured line contains ``text``; False after ``timeout_s`` (seconds) or once the
+        process has exited without printing it (its last lines are read after the exit)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if any(text in line for line in list(self.lines)):
+                return True
+            if not self.running():
+                if self.reader is not None:
+                    self.reader.join(timeout=1.0)
+                return any(text in line for line in list(self.lines))
+            time.sleep(poll_s)
+        return False
+
 
 def _pump(proc: ManagedProcess, echo: TextIO | None, prefix: str) -> None:
     stream = proc.popen.stdout
