@@ -8,7 +8,7 @@ PKG_SOURCES := $(shell find $(PACKAGES) -name setup.py -o -name package.xml 2>/d
 OUT ?= runs/paper
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-fast lint bench clean venv
+.PHONY: demo test test-fast golden-full fuzz-full soak-full lint bench clean venv
 
 venv: $(VENV)/.installed
 
@@ -34,6 +34,10 @@ fuzz-full: venv
 
 soak-full: venv
 	FT_SOAK=full $(BIN)/python -m pytest -q -s tests/integration/test_soak.py
+
+# The whole paper report against the golden numbers of main 0da6e10 (tests/golden/; 2 to 4 min).
+golden-full: venv
+	FT_GOLDEN=full $(BIN)/python -m pytest -q tests/unit/test_golden_summaries.py
 
 lint: venv
 	$(BIN)/ruff check .
