@@ -14,7 +14,7 @@ import pytest
 from ft_bringup import graph_runner
 from ft_bringup.bag import decode, read_messages
 from ft_bringup.direct_runner import run_direct
-from ft_bringup.report import write_run_outputs
+from ft_bringup.run_pipeline import write_run_outputs
 from ft_msgs_py import lockstep
 from ft_msgs_py import topics as T
 from ft_msgs_py.convert import stamp_ns

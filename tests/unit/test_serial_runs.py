@@ -114,7 +114,7 @@ def test_rejoin_strategy_meets_the_path_on_the_original_clock(tmp_path):
 
 
 def test_figures_of_fig5_are_drawn(gain1_fast, tmp_path):
-    from ft_bringup.report import write_run_outputs
+    from ft_bringup.run_pipeline import write_run_outputs
 
     write_run_outputs(tmp_path, log_path=gain1_fast / "run.mcap")
     names = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))

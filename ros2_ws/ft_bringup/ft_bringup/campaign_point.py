@@ -65,7 +65,7 @@ def run_point(scenario: Mapping[str, Any], point: str, log_dir: str | None = Non
         arrays = simulate(scenario, log)
         record = arrays.record(scenario, log)
         if out is not None:
-            from ft_bringup.report import write_run_outputs  # noqa: PLC0415
+            from ft_bringup.run_pipeline import write_run_outputs  # noqa: PLC0415
 
             summary = write_run_outputs(out, scenario, arrays.wall_time_s, "direct", figures=False, record=record)
         else:

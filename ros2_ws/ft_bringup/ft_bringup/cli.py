@@ -11,10 +11,11 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
-from ft_msgs_py.scenario import ScenarioError, dump_scenario, load_scenario, shipped_scenarios
+from ft_bringup.run_pipeline import run_scenario
+from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -79,38 +80,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id: int | None = None,
-                 processes: str = "separate", figures: bool = True, quiet: bool = False,
-                 progress: Callable[[int, int, str], None] | None = None) -> dict | None:
-    """Run one scenario with either runner and write its outputs; returns the summary (None if the run
-    failed before producing a complete log). ``progress``: the direct runner's (step, steps, stage)
-    callback (default: a line on stderr unless ``quiet``)."""
-    from ft_bringup.report import write_run_outputs  # noqa: PLC0415
-
-    out.mkdir(parents=True, exist_ok=True)
-    dump_scenario(scenario, out / "scenario.yaml")
-    if runner == "direct":
-        from ft_bringup.direct_runner import run_direct_arrays, stderr_progress  # noqa: PLC0415
-
-        if progress is None and not quiet:
-            progress = stderr_progress(scenario["name"] or "run")
-        arrays = run_direct_arrays(scenario, out, progress)
-        return write_run_outputs(out, scenario, arrays.wall_time_s, runner, figures=figures,
-                                 record=arrays.record(scenario, out / "run.mcap"))
-    else:
-        from ft_bringup.graph_runner import run_graph  # noqa: PLC0415
-
-        code = run_graph(scenario, out, domain_id=domain_id, processes=processes, check_domain=True)
-        if code == EXIT_INTERRUPTED:
-            print(f"ft run: what was recorded before the interruption is in {out}/run.mcap", file=sys.stderr)
-            raise KeyboardInterrupt
-        if code != 0:
-            print(f"ft run: the graph run failed (exit code {code}); what was recorded is in {out}/run.mcap",
-                  file=sys.stderr)
-            return None
-        return json.loads((out / "summary.json").read_text())
-
-
 def _add_report(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="rebuild summary.json and figures/ from a run log alone",
                        description="Rebuild summary.json, scenario.yaml and figures/ of a run from its MCAP log.")
@@ -124,7 +93,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from ft_bringup import output_paths  # noqa: PLC0415
-    from ft_bringup.report import write_run_outputs  # noqa: PLC0415
+    from ft_bringup.run_pipeline import write_run_outputs  # noqa: PLC0415
     from ft_bringup.run_record import RunLogError  # noqa: PLC0415
 
     output_paths.check_out_dir(args.out)

@@ -11,7 +11,7 @@ Sequence: write ``scenario.yaml`` and per-run parameter files (``graph/params``)
 0 only when every node reported ready (endpoints matched) and ends the run after the last step, or
 aborts it (a silent peer: exit 3; never ready: exit 4). Then SIGINT to the recorder (it drains and
 closes ``run.mcap``), SIGINT to the rest (escalating to SIGTERM/SIGKILL), check every exit code and the
-number of recorded steps, and write summary.json and figures/ from run.mcap (``ft_bringup.report``).
+number of recorded steps, and write summary.json and figures/ from run.mcap (``ft_bringup.run_pipeline``).
 """
 
 from __future__ import annotations
@@ -227,7 +227,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
 
     Writes out_dir/run.mcap (if ``record``), scenario.yaml, graph/ (params, logs, timing.json) and,
     with ``write_outputs`` and a successful run, summary.json and figures/ via
-    ``ft_bringup.report.write_run_outputs`` (a failed run leaves its readable log for ``ft report``).
+    ``ft_bringup.run_pipeline.write_run_outputs`` (a failed run leaves its readable log for ``ft report``).
     Errors are printed on stderr with the failing node; the code is the simulator's (3: a peer stopped
     answering, 4: the graph never became ready) or 1 (another node failed, or the log is incomplete).
     ``on_started(group)`` is called once every child is started (tests use it to inject failures);
@@ -285,7 +285,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
     timing = json.loads(timing_file.read_text()) if timing_file.exists() else {}
     if write_outputs and record and code == 0 and mcap_path.exists():  # a failed run keeps only its log
         try:
-            from ft_bringup.report import write_run_outputs
+            from ft_bringup.run_pipeline import write_run_outputs
 
             write_run_outputs(out, scenario, float(timing.get("loop_wall_s", wall)), runner="graph")
         except Exception as exc:  # noqa: BLE001 -- the log stays; say why the report failed

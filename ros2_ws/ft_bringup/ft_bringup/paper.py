@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ft_bringup.paper_media import RECOVERING_VARIANTS, with_media, write_paper_media
+from ft_bringup.run_pipeline import run_scenario
 from ft_bringup.strategy_report import limits_plan, strategy_plan, strategy_section
 from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
 
@@ -62,7 +63,6 @@ def _outcome(s: dict[str, Any]) -> str:
 
 def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), figures: bool = True,
               quiet: bool = False, print_report: bool = False) -> int:
-    from ft_bringup.cli import run_scenario  # noqa: PLC0415
     from ft_bringup.progress import ProgressBar  # noqa: PLC0415
 
     out.mkdir(parents=True, exist_ok=True)
