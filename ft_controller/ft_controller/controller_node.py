@@ -7,7 +7,7 @@ Float64MultiArray of n torques [N m] in joint order, as ros2_control's JointGrou
 it, with the step in its layout's label (``ft_msgs_py.foreign``). Inputs may arrive in any order;
 they are joined by step.
 
-Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
+Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_node_runtime.lockstep``).
 """
 
 from __future__ import annotations
@@ -19,9 +19,10 @@ from typing import Any
 from rclpy.context import Context
 
 from ft_controller.controller_core import build_controller_core
-from ft_msgs_py import convert, node_common
+from ft_msgs_py import convert
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode
+from ft_node_runtime import node_common
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer, initial_mode
 
 
 class ControllerNode(LockstepNode):

@@ -31,10 +31,11 @@ from typing import Any
 
 from rclpy.context import Context
 
-from ft_msgs_py import convert, node_common
+from ft_msgs_py import convert
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Event, Stage
-from ft_msgs_py.lockstep import LockstepNode, StepBuffer, StepTiming, initial_mode
+from ft_node_runtime import node_common
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer, StepTiming, initial_mode
 from ft_sim.arm_view import build_arm_view, step_markers
 from ft_sim.simulator_core import build_simulator_core
 

@@ -5,7 +5,7 @@ supervisor's initial mode, known from the scenario) it publishes ``/ft/desired_s
 (the nominal 4-5-6 motion, the emergency hold, the recovery polynomial, or the disabled robot's path).
 On sample 0 it first publishes desired 0 (``desired(0, sample0, mode -1)``), then desired 1.
 
-Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
+Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_node_runtime.lockstep``).
 """
 
 from __future__ import annotations
@@ -16,10 +16,11 @@ from typing import Any
 
 from rclpy.context import Context
 
-from ft_msgs_py import convert, node_common
+from ft_msgs_py import convert
 from ft_msgs_py import topics as T
 from ft_msgs_py.layouts import DesiredState
-from ft_msgs_py.lockstep import LockstepNode, StepBuffer, initial_mode
+from ft_node_runtime import node_common
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer, initial_mode
 from ft_supervisor.planner_core import build_planner_core
 
 

@@ -10,7 +10,7 @@ stage or a health changes and every ``topics.DIAGNOSTICS_PERIOD_STEPS`` steps. T
 applies to the simulator and the controller from step k+1 and to the planner's desired state from
 step k+2 (docs/ARCHITECTURE.md). With the momentum detector it publishes ``/ft/residuals`` k too.
 
-Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_msgs_py.lockstep``).
+Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_node_runtime.lockstep``).
 """
 
 from __future__ import annotations
@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 from rclpy.context import Context
 
-from ft_msgs_py import convert, node_common
+from ft_msgs_py import convert
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import LockstepNode, StepBuffer
 from ft_msgs_py.residuals import residual_msg
+from ft_node_runtime import node_common
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer
 from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import pytest
 
 from ft_bringup import graph_runner, process_tools
-from ft_msgs_py import lockstep, node_common
+from ft_node_runtime import lockstep, node_common
 
 os.environ.update(process_tools.LOCALHOST_DISCOVERY)  # the test process's own nodes: localhost only
 

@@ -15,10 +15,11 @@ import pytest
 
 from ft_bringup import graph_runner, process_tools
 from ft_bringup.bag import decode, read_messages
-from ft_msgs_py import convert, node_common
+from ft_msgs_py import convert
 from ft_msgs_py import foreign as foreign_rule
 from ft_msgs_py import topics as T
-from ft_msgs_py.lockstep import initial_mode
+from ft_node_runtime import node_common
+from ft_node_runtime.lockstep import initial_mode
 
 pytestmark = pytest.mark.graph
 

@@ -15,9 +15,9 @@ from ft_bringup import graph_runner
 from ft_bringup.bag import decode, read_messages
 from ft_bringup.direct_runner import run_direct
 from ft_bringup.run_pipeline import write_run_outputs
-from ft_msgs_py import lockstep
 from ft_msgs_py import topics as T
 from ft_msgs_py.convert import stamp_ns
+from ft_node_runtime import lockstep
 
 pytestmark = pytest.mark.graph
 

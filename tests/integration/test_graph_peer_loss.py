@@ -16,9 +16,9 @@ import pytest
 
 from ft_bringup import graph_runner
 from ft_bringup.bag import decode, read_messages
-from ft_msgs_py import node_common
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import ActuatorHealth
+from ft_node_runtime import node_common
 
 pytestmark = pytest.mark.graph
 

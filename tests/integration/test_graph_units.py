@@ -14,8 +14,8 @@ import pytest
 import yaml
 
 from ft_bringup import graph_runner, process_tools
-from ft_msgs_py import lockstep, node_common
 from ft_msgs_py import topics as T
+from ft_node_runtime import lockstep, node_common
 
 # --- lockstep joins --------------------------------------------------------------------------
 
@@ -270,7 +270,7 @@ def test_bus_publisher_copies_to_dds_only_for_an_outside_subscriber(tmp_path: Pa
 def test_local_bus_queues_in_order_and_wakes_an_idle_loop() -> None:
     """Callbacks run from ``drain`` in publish order (one publisher's callbacks may publish more),
     never inside ``deliver``; the wake future completes on the first message of an empty bus."""
-    from ft_msgs_py.local_bus import LocalBus
+    from ft_node_runtime.local_bus import LocalBus
 
     bus = LocalBus(["/a", "/b"])
     seen: list[tuple[str, bytes]] = []
@@ -312,13 +312,13 @@ def test_stop_escalates_from_sigint_to_sigterm() -> None:
 
 
 HANGS_IN_TEARDOWN = ("import time\n"
-                     "from ft_msgs_py import node_common\n"
+                     "from ft_node_runtime import node_common\n"
                      "w = node_common.TeardownWatchdog('stuck')\n"
                      "w.phase = 'destroy_node'\n"
                      "w.arm(0.5)\n"
                      "time.sleep(30)\n")
 HANGS_AFTER_A_SIGNAL = ("import threading\n"
-                        "from ft_msgs_py import node_common\n"
+                        "from ft_node_runtime import node_common\n"
                         "stop = node_common.StopRequest().install()\n"
                         "w = node_common.TeardownWatchdog('stuck')\n"
                         "w.code = 0\n"
@@ -424,7 +424,7 @@ def test_bare_round_trips_run(domain_id: int) -> None:
 def test_bus_records_are_found_only_for_the_same_bytes_object() -> None:
     """A record kept with a message is what the bus's subscribers of that very bytes object read;
     bytes taken from DDS (a new object per subscription, even with equal content) are decoded again."""
-    from ft_msgs_py.local_bus import LocalBus
+    from ft_node_runtime.local_bus import LocalBus
 
     bus = LocalBus(["/test/topic", "/test/other"])
     cdr = bytes(range(16))
@@ -440,8 +440,8 @@ def test_bus_records_are_found_only_for_the_same_bytes_object() -> None:
 def test_read_only_records_make_a_change_to_a_shared_record_raise() -> None:
     """``read_only_records``: the arrays of a kept record become read-only, so a node that changed
     what it published, or what it received, would raise instead of changing what the others read."""
-    from ft_msgs_py.local_bus import LocalBus
     from ft_msgs_py.samples import JointSample
+    from ft_node_runtime.local_bus import LocalBus
 
     bus = LocalBus(["/joint_states", "/commands"], read_only_records=True)
     sample = JointSample(2, 0.002, np.arange(4.0), np.ones(4), np.zeros(4))

@@ -21,8 +21,8 @@ from ft_bringup import process_tools
 from ft_bringup.bag import read_messages
 from ft_bringup.cli import main as ft_main
 from ft_bringup.player import Player, ReplayError, load_replay_log
-from ft_msgs_py import node_common
 from ft_msgs_py import topics as T
+from ft_node_runtime import node_common
 
 SHORT = ["--set", "run.duration_s=0.5", "--set", "faults.0.time_s=0.2"]
 WAIT = ["--wait-for-subscribers", T.JOINT_STATES, "--wait-for-subscribers", T.CLOCK]

@@ -1,4 +1,5 @@
-"""The cores (dynamics, control, detection, planning) never import ROS: checked in a fresh interpreter."""
+"""The cores (dynamics, control, detection, planning) never import ROS nor the node runtime
+(``ft_node_runtime``): checked in a fresh interpreter."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import sys
 import ft_sim.simulator_core, ft_sim.fivebar_plant, ft_controller.controller_core
 import ft_supervisor.supervisor_core, ft_supervisor.planner_core, ft_supervisor.fivebar_planning
 ros = sorted(m for m in sys.modules if m.split('.')[0] in {'rclpy', 'sensor_msgs', 'std_msgs', 'rosgraph_msgs',
-             'diagnostic_msgs', 'geometry_msgs', 'builtin_interfaces'})
+             'diagnostic_msgs', 'geometry_msgs', 'builtin_interfaces', 'ft_node_runtime'})
 print(','.join(ros))
 """
 
@@ -18,4 +19,4 @@ print(','.join(ros))
 def test_cores_import_no_ros_module(tmp_path):
     out = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "", f"ROS modules imported by the cores: {out.stdout}"
+    assert out.stdout.strip() == "", f"ROS or node-runtime modules imported by the cores: {out.stdout}"

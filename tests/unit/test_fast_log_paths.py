@@ -157,7 +157,7 @@ def test_layout_caches_decode_like_a_full_parse() -> None:
     again, not read at the remembered offsets."""
     from std_msgs.msg import MultiArrayDimension
 
-    from ft_msgs_py.lockstep import float64_multiarray_data
+    from ft_node_runtime.lockstep import float64_multiarray_data
 
     def joint_state(names: list[str], pos: list[float], vel: list[float], eff: list[float]) -> bytes:
         msg = JointState()

@@ -17,6 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {
     "ft_msgs_py": ROOT / "ft_msgs_py",
+    "ft_node_runtime": ROOT / "ft_node_runtime",
     "ft_sim": ROOT / "ft_sim",
     "ft_controller": ROOT / "ft_controller",
     "ft_supervisor": ROOT / "ft_supervisor",

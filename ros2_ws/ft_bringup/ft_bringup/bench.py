@@ -2,7 +2,7 @@
 
 Measures (wall clock, on this machine):
 1. ``serial_paper_gain1`` through the graph at its 1 kHz step with recording, ``--processes separate``;
-2. the same, ``--processes composed`` (the nodes' topics in-process, ``ft_msgs_py.local_bus``), and
+2. the same, ``--processes composed`` (the nodes' topics in-process, ``ft_node_runtime.local_bus``), and
    composed with every message over DDS (``--no-intra-process``), for comparison;
 3. the same number of bare round trips between two processes: a ``ping`` process publishes a
    sensor_msgs/JointState and waits for the ``pong`` process's std_msgs/Float64MultiArray answer,
@@ -48,7 +48,7 @@ def _role_main(role: str, count: int, executor_kind: str, n_joints: int, timeout
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from ft_msgs_py import node_common
+    from ft_node_runtime import node_common
 
     stop = node_common.StopRequest().install()
     context = node_common.init_context(sys.argv)

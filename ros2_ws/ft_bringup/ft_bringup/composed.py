@@ -3,7 +3,7 @@ container holds components, with intra-process communication as rclcpp offers it
 
 ``python -m ft_bringup.composed --ros-args --params-file FILE`` (FILE holds one section per node, as
 ``graph_runner`` writes it). The contract topics published and subscribed in the process go through
-one ``ft_msgs_py.local_bus.LocalBus``: the same serialized bytes reach the same callbacks without
+one ``ft_node_runtime.local_bus.LocalBus``: the same serialized bytes reach the same callbacks without
 crossing DDS, with the record they were serialized from, which the nodes read instead of decoding;
 DDS gets a copy whenever an outside node subscribes, so outside nodes still see every topic.
 ``/clock`` on the bus drives the nodes' one shared clock. Flags (before ``--ros-args``):
@@ -20,10 +20,10 @@ from collections.abc import Sequence
 
 from rclpy.context import Context
 
-from ft_msgs_py import local_bus, node_common
 from ft_msgs_py import topics as T
-from ft_msgs_py.local_bus import LocalBus
-from ft_msgs_py.lockstep import GRAPH_NODES, check_graph_nodes, publishers_of
+from ft_node_runtime import local_bus, node_common
+from ft_node_runtime.local_bus import LocalBus
+from ft_node_runtime.lockstep import GRAPH_NODES, check_graph_nodes, publishers_of
 
 #: Command-line flag of the composed process: every message over DDS (no ``LocalBus``).
 NO_INTRA_PROCESS_FLAG = "--no-intra-process"
@@ -159,7 +159,7 @@ def _graph_nodes_from_args(argv: Sequence[str]) -> list[str]:
     """``graph_nodes`` of the simulator's section of the ``--params-file`` given (default: all five)."""
     import yaml
 
-    from ft_msgs_py.lockstep import GRAPH_NODES
+    from ft_node_runtime.lockstep import GRAPH_NODES
 
     args = list(argv)
     for i, a in enumerate(args[:-1]):

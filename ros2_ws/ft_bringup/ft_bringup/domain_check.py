@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from ft_msgs_py import lockstep
+from ft_node_runtime import lockstep
 
 #: Wall seconds the runner listens on a forced domain before starting anything: discovery on loopback
 #: usually takes 50 ms, but when a new participant's first announcements are missed the others find

@@ -10,7 +10,7 @@
 - 130 interrupted (Ctrl-C / SIGTERM), also ``ft launch`` and ``ft replay --loop`` ended that way.
 
 The node processes use their own codes (3 lost peer, 4 never ready, 5 a node raised:
-``ft_msgs_py.node_common``); ``ft`` maps every one of them to 1.
+``ft_node_runtime.node_common``); ``ft`` maps every one of them to 1.
 """
 
 from __future__ import annotations

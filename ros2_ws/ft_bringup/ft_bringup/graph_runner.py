@@ -29,8 +29,9 @@ from typing import Any
 import yaml
 
 from ft_bringup import network, process_tools
-from ft_msgs_py import convert, lockstep, node_common
+from ft_msgs_py import convert
 from ft_msgs_py import topics as T
+from ft_node_runtime import lockstep, node_common
 
 PROCESS_MODES = ("separate", "composed")
 NODE_MODULES = {
@@ -233,7 +234,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
     ``on_started(group)`` is called once every child is started (tests use it to inject failures);
     ``node_overrides``: node -> {parameter: value} on top of the shipped files (e.g. an outside
     observer: ``extra_subscribers`` and the simulator's ``wait_for_nodes``); ``intra_process``: with
-    ``composed``, the nodes' topics in-process (``ft_msgs_py.local_bus``), else over DDS only;
+    ``composed``, the nodes' topics in-process (``ft_node_runtime.local_bus``), else over DDS only;
     ``read_only_records``: with ``composed``, the records the nodes share are read-only (a check that
     no node changes what it published or received: it would raise); ``check_domain``: a ``domain_id``
     on which another graph's nodes are seen is refused (``domain_check``; the CLI's ``--domain-id``).

@@ -378,7 +378,7 @@ def run_replay(args: argparse.Namespace) -> int:
     if log.truncated and not args.quiet:
         print(f"ft replay: {log.path}: no footer (writer killed?): replaying the {len(log.messages)} "
               "messages that read back", file=sys.stderr)
-    from ft_msgs_py import node_common  # noqa: PLC0415
+    from ft_node_runtime import node_common  # noqa: PLC0415
 
     stop = node_common.StopRequest().install()
     context = node_common.init_context([], domain_id=args.domain_id)

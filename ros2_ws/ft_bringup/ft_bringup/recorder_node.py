@@ -38,9 +38,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile
 from ft_bringup.bag import BagWriter, TopicSpec
 from ft_bringup.bag.qos_yaml import qos_from_rclpy
 from ft_bringup.run_log import scenario_metadata
-from ft_msgs_py import lockstep, node_common
 from ft_msgs_py import topics as T
 from ft_msgs_py.message_types import message_class
+from ft_node_runtime import lockstep, node_common
 
 NODE_NAME = "ft_recorder"
 #: The recorder appends the messages of one log time together (one block of MCAP records: the same

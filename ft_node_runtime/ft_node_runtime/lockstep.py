@@ -23,12 +23,13 @@ from typing import Any, Generic, TypeVar
 
 import numpy as np
 
-from ft_msgs_py import foreign, local_bus, node_common
+from ft_msgs_py import foreign
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.message_types import message_class
 from ft_msgs_py.wire import WireEncoder, decode_joint_state
+from ft_node_runtime import local_bus, node_common
 
 V = TypeVar("V")
 

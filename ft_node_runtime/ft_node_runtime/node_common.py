@@ -36,7 +36,7 @@ from rclpy.subscription import Subscription
 from rclpy.task import Future
 from std_msgs.msg import String
 
-from ft_msgs_py.local_bus import LocalPublisher, LocalSubscription, bus_of
+from ft_node_runtime.local_bus import LocalPublisher, LocalSubscription, bus_of
 
 #: Readiness reports of the graph's nodes (std_msgs/String, data = node name).
 READY_TOPIC = "/ft/graph/ready"
