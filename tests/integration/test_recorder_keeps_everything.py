@@ -16,7 +16,8 @@ from typing import Any
 import pytest
 
 from ft_bringup import graph_runner, process_tools
-from ft_bringup.bag import read_messages
+from ft_bringup.bag import bag_info, read_messages
+from ft_bringup.recorder_node import ACCOUNTING_RECORD, ONE_PER_STEP
 from ft_msgs_py import topics as T
 
 pytestmark = pytest.mark.graph
@@ -62,6 +63,11 @@ def test_every_message_is_logged_with_the_recorder_stopped_3s(tmp_path: Path, gr
     assert {t: counts[t] for t in PER_STEP} == dict.fromkeys(PER_STEP, steps)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["recorder_lost_messages"] == {}
+    # the recorder's own accounting in the log's metadata says the same
+    accounting = bag_info(tmp_path / "run.mcap")["metadata"][ACCOUNTING_RECORD]
+    assert int(accounting["steps"]) == steps
+    assert {t: int(accounting[f"received.{t}"]) for t in counts} == dict(counts)
+    assert {t: int(accounting[f"lost.{t}"]) for t in ONE_PER_STEP} == dict.fromkeys(ONE_PER_STEP, 0)
 
 
 def test_a_killed_recorder_stops_the_run(tmp_path: Path, graph_api: Any, domain_id: int) -> None:

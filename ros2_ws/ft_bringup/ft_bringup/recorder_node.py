@@ -15,6 +15,11 @@ Messages of one log time are appended together (``BATCH_MAX``, at the latest eve
 On SIGINT/SIGTERM the node keeps draining until no message arrived for ``drain_idle_s`` (at most
 ``drain_max_s``), then closes the file (summary, footer, rosbag2 metadata).
 
+What it lost is in the log itself: at close it adds the MCAP metadata record ``ft_recorder``
+(``recorder_accounting``): ``steps`` (the distinct step stamps it saw on ``/clock``,
+``/joint_states`` and ``/ft/ee_pose``), ``received.<topic>`` for every topic, and ``lost.<topic>``
+for each topic that carries exactly one message per step (``ONE_PER_STEP``): steps minus received.
+
 Parameters: ``output_path`` (required, the .mcap file), ``scenario_file`` (the filled scenario goes into
 the bag's custom data ``scenario_yaml``, as the direct runner writes it),
 ``graph_nodes`` (the nodes whose publishers it waits for), ``drain_idle_s`` (0.3 s wall),
@@ -48,16 +53,33 @@ NODE_NAME = "ft_recorder"
 BATCH_MAX = 64
 #: Topics whose CDR starts with a builtin_interfaces/Time (Clock, or a std_msgs/Header first).
 STAMPED_TOPICS = frozenset({T.CLOCK, T.JOINT_STATES, T.EE_POSE, T.DIAGNOSTICS})
+#: MarkerArray: the first marker's header stamp follows the sequence length. A marker may arrive before
+#: the /clock of its step (topics are not ordered among each other), so it moves the clock too: no
+#: message is logged before its own stamp.
+MARKER_TOPICS = frozenset({T.ARM_MARKERS})
+#: Topics with exactly one message per step (so a missing one is a lost one).
+ONE_PER_STEP = (T.CLOCK, T.JOINT_STATES, T.FAULT_TRUTH, T.EE_POSE, T.SUPERVISOR_MODE)
+ACCOUNTING_RECORD = "ft_recorder"
 _TIME = struct.Struct("<iI")
 _TIME_BE = struct.Struct(">iI")
 
 
-def header_stamp_ns(cdr: bytes) -> int:
-    """The leading Time (sec, nanosec) of a CDR message (after the 4-byte encapsulation header) [ns]."""
-    if len(cdr) < 12:
-        raise ValueError(f"CDR message of {len(cdr)} bytes: too short for a leading stamp")
-    sec, nsec = (_TIME if cdr[1] & 1 else _TIME_BE).unpack_from(cdr, 4)
+def header_stamp_ns(cdr: bytes, offset: int = 4) -> int:
+    """The Time (sec, nanosec) at ``offset`` of a CDR message (4: the leading one, after the 4-byte
+    encapsulation header) [ns]."""
+    if len(cdr) < offset + 8:
+        raise ValueError(f"CDR message of {len(cdr)} bytes: too short for a stamp at byte {offset}")
+    sec, nsec = (_TIME if cdr[1] & 1 else _TIME_BE).unpack_from(cdr, offset)
     return sec * 1_000_000_000 + nsec
+
+
+def recorder_accounting(received: Mapping[str, int], steps: int) -> dict[str, str]:
+    """The ``ft_recorder`` metadata record: steps seen, messages received per topic, and lost per
+    one-per-step topic (steps minus received, never negative)."""
+    out = {"steps": str(steps)}
+    out.update({f"received.{t}": str(n) for t, n in sorted(received.items())})
+    out.update({f"lost.{t}": str(max(0, steps - int(received.get(t, 0)))) for t in ONE_PER_STEP})
+    return out
 
 
 @dataclass(frozen=True)
@@ -102,6 +124,8 @@ class RecorderNode(node_common.GraphNode):
         self.sim_time_ns = 0
         self.last_message_wall = time.monotonic()
         self.readiness = node_common.Readiness(self)
+        self.received: dict[str, int] = dict.fromkeys((t.topic for t in topics), 0)
+        self.step_stamps: set[int] = set()  # the distinct stamps of /clock, /joint_states, /ft/ee_pose
         self._subs = []
         for t in topics:
             qos = copy.copy(t.qos)
@@ -118,10 +142,21 @@ class RecorderNode(node_common.GraphNode):
         channel = self.writer.channel_id(topic)
         pending = self._pending
         stamped = topic in STAMPED_TOPICS
+        marker = topic in MARKER_TOPICS
+        per_step = topic in (T.CLOCK, T.JOINT_STATES, T.EE_POSE)
+        received = self.received
+        stamps = self.step_stamps
 
         def on_message(data: bytes) -> None:
+            received[topic] += 1
             if stamped:
                 stamp = header_stamp_ns(data)
+                if per_step:
+                    stamps.add(stamp)
+                if stamp > self.sim_time_ns:
+                    self.sim_time_ns = stamp
+            elif marker and len(data) >= 16 and data[4:8] != b"\0\0\0\0":  # a non-empty array
+                stamp = header_stamp_ns(data, 8)
                 if stamp > self.sim_time_ns:
                     self.sim_time_ns = stamp
             t = self.sim_time_ns
@@ -155,6 +190,8 @@ class RecorderNode(node_common.GraphNode):
 
     def close(self) -> None:
         self.flush()
+        if not self.writer.closed:
+            self.writer.add_metadata(ACCOUNTING_RECORD, recorder_accounting(self.received, len(self.step_stamps)))
         self.writer.close()
 
 
