@@ -27,7 +27,7 @@ import pinocchio as pin
 
 from ft_bringup import direct_runner
 from ft_msgs_py.scenario import load_scenario
-from ft_sim.robots import serial_dynamics
+from ft_robot_models.robots import serial_dynamics
 
 
 def lean_loop(scenario: dict) -> float:

@@ -3,13 +3,14 @@
 <package format="3">
   <name>ft_sim</name>
   <version>0.1.0</version>
-  <description>Plant simulator of the fault-tolerant manipulators: URDF models, Pinocchio dynamics, actuator, fault, brake and sensor models, simulator node.</description>
+  <description>Plant simulator of the fault-tolerant manipulators: serial and five-bar plants on the models of ft_robot_models, actuator, fault, brake and sensor models, simulator node.</description>
   <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ft_msgs_py</exec_depend>
   <exec_depend>ft_node_runtime</exec_depend>
+  <exec_depend>ft_robot_models</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>

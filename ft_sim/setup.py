@@ -6,7 +6,6 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={'ft_sim': ['urdf/*.urdf']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/ft_sim']),
         ('share/ft_sim', ['package.xml']),
@@ -16,8 +15,8 @@ setup(
     maintainer='ft-manipulator maintainers',
     maintainer_email='maintainers@ft-manipulator.invalid',
     description=(
-        'Plant simulator of the fault-tolerant manipulators: URDF models, Pinocchio dynamics, '
-        'actuator, fault, brake and sensor models, simulator node.'
+        'Plant simulator of the fault-tolerant manipulators: serial and five-bar plants on the models of '
+        'ft_robot_models, actuator, fault, brake and sensor models, simulator node.'
     ),
     license='Apache-2.0',
     entry_points={

@@ -39,8 +39,8 @@ from ft_controller.torque_limits import limited_computed_torque
 from ft_msgs_py.codes import Stage
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
-from ft_sim.manipulator import Manipulator
-from ft_sim.robots import build_manipulator
+from ft_robot_models.manipulator import Manipulator
+from ft_robot_models.robots import build_manipulator
 
 
 class ControllerCore:

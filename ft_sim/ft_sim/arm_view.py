@@ -7,8 +7,8 @@ draws the same frames with matplotlib.
 
 Frames: world x right, y up (the plane of both robots), z out of the plane; lengths in metres.
 Serial arm: base joint at the origin, link i along its own +x, joint angles relative (as
-``ft_supervisor.planar_kinematics``). Five-bar: leg 1 based at A = (0, 0), leg 2 at
-B = (base_separation_m, 0), each a 2R chain with relative angles (as ``ft_sim.fivebar``); the end
+``ft_robot_models.planar_kinematics``). Five-bar: leg 1 based at A = (0, 0), leg 2 at
+B = (base_separation_m, 0), each a 2R chain with relative angles (as ``ft_robot_models.fivebar``); the end
 effector is leg 1's tip.
 
 ``ArmViewCore`` keeps the trails and says which steps carry a frame: every ``period_steps`` steps

@@ -23,9 +23,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from ft_robot_models.fivebar import FiveBarModel, leg_kinematics
+from ft_robot_models.friction import COULOMB_SMOOTHING_RAD_S
 from ft_sim.actuators import ActuatorBank
-from ft_sim.fivebar import FiveBarModel, leg_kinematics
-from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, check_plant_timing, joint_vector
+from ft_sim.joint_vectors import check_plant_timing, joint_vector
 from ft_sim.plant_guard import check_new_state
 
 _PROJECTION_TOL_M = 1e-13

@@ -1,5 +1,4 @@
-"""Checked plant arguments and per-joint vectors, and the friction smoothing shared by the plants and the
-controller's model."""
+"""Checked plant arguments and per-joint vectors."""
 
 from __future__ import annotations
 
@@ -7,10 +6,6 @@ import math
 from typing import Any
 
 import numpy as np
-
-# Coulomb friction is smoothed, tau = -c tanh(qd / COULOMB_SMOOTHING_RAD_S), so that the right-hand side
-# of the dynamics stays continuous for the integrator.
-COULOMB_SMOOTHING_RAD_S = 1e-3
 
 
 def joint_vector(name: str, value: object, n: int, nonneg: bool = False) -> np.ndarray:

@@ -30,12 +30,13 @@ import numpy as np
 import pinocchio as pin
 
 from ft_msgs_py.codes import ActuatorHealth
+from ft_robot_models.friction import COULOMB_SMOOTHING_RAD_S
+from ft_robot_models.robot_model import RobotDynamics
 from ft_sim.actuators import ActuatorBank
 from ft_sim.brake import BrakeModel
 from ft_sim.integrators import RK4_WEIGHTS, rk4_second_order
-from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S, check_plant_timing, joint_vector
+from ft_sim.joint_vectors import check_plant_timing, joint_vector
 from ft_sim.plant_guard import check_new_state
-from ft_sim.robot_model import RobotDynamics
 
 _HEALTHY = int(ActuatorHealth.HEALTHY)
 _LOCKED = int(ActuatorHealth.LOCKED)

@@ -24,10 +24,10 @@ import numpy as np
 from ft_msgs_py.codes import ActuatorHealth, Event
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_robot_models.robots import initial_joint_positions
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.brake import BrakeModel
 from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged
-from ft_sim.robots import initial_joint_positions
 from ft_sim.sensors import SensorModel
 
 
@@ -155,15 +155,15 @@ def build_simulator_core(scenario: Mapping[str, Any]) -> SimulatorCore:
     q0 = initial_joint_positions(scenario)
     qd0 = np.zeros(n)
     if robot["kind"] == "serial":
-        from ft_sim.robots import serial_dynamics  # noqa: PLC0415
+        from ft_robot_models.robots import serial_dynamics  # noqa: PLC0415
         from ft_sim.serial_plant import SerialPlant  # noqa: PLC0415
 
         plant = SerialPlant(serial_dynamics(robot), q0, qd0, dt, actuators, brake=brake,
                             substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb,
                             max_speed_rad_s=MAX_JOINT_SPEED_RAD_S)
     else:
+        from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
         from ft_sim.fivebar_plant import FiveBarPlant  # noqa: PLC0415
-        from ft_sim.robots import build_manipulator  # noqa: PLC0415
 
         plant = FiveBarPlant(build_manipulator(robot), q0, qd0, dt, actuators, brake=brake,
                              substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb,

@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from ft_msgs_py.layouts import SupervisorOutput
-from ft_sim.fivebar import FiveBarModel
-from ft_sim.robots import build_manipulator, nominal_endpoints
-from ft_supervisor.fivebar_kinematics import ee_derivatives, ik_derivatives
+from ft_robot_models.fivebar import FiveBarModel
+from ft_robot_models.fivebar_kinematics import ee_derivatives, ik_derivatives
+from ft_robot_models.robots import build_manipulator, nominal_endpoints
 from ft_supervisor.trajectories import Poly456Trajectory
 
 

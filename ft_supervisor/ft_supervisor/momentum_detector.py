@@ -228,7 +228,7 @@ class MomentumDetector:
 def build_momentum_detector(scenario: Mapping[str, Any]) -> MomentumDetector:
     """The momentum detector of a validated scenario: the controller's model (its model error), the
     scenario's declared uncertainty and sensor noise."""
-    from ft_sim.robots import build_manipulator  # noqa: PLC0415
+    from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
     from ft_supervisor.momentum_observer import FiveBarMomentumModel, SerialMomentumModel  # noqa: PLC0415
 
     robot = scenario["robot"]

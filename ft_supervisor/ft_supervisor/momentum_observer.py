@@ -98,7 +98,7 @@ class FiveBarMomentumModel:
     M, C, g by Pinocchio, p = S^T M S xd and beta = Sdot^T M qd + S^T (C^T qd - g) (the loop's
     constraint forces do no work along S), Sdot by a central difference of S along qd."""
 
-    def __init__(self, fivebar) -> None:  # noqa: ANN001 -- ft_sim.fivebar.FiveBarModel
+    def __init__(self, fivebar) -> None:  # noqa: ANN001 -- ft_robot_models.fivebar.FiveBarModel
         self.fb = fivebar
         self.n = 4
         self._datas = [leg.model.createData() for leg in fivebar.legs]

@@ -12,8 +12,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from ft_msgs_py.layouts import SupervisorOutput
-from ft_sim.robots import nominal_endpoints
-from ft_supervisor.planar_kinematics import LockedChain, PlanarChain
+from ft_robot_models.planar_kinematics import LockedChain, PlanarChain
+from ft_robot_models.robots import nominal_endpoints
 from ft_supervisor.position_ik import position_ik_derivatives
 from ft_supervisor.trajectories import Poly456Trajectory
 

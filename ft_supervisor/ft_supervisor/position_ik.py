@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ft_supervisor.planar_kinematics import IKError, LockedChain, _wrap
+from ft_robot_models.planar_kinematics import IKError, LockedChain, _wrap
 
 POSITION_MAX_CONDITION = 1e3  # sigma_max / sigma_min of the 2 x nf position Jacobian
 _TOL = 1e-12  # position residual [m] where Gauss-Newton stops

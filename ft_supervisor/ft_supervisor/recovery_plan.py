@@ -174,7 +174,7 @@ def build_recovery_planner(scenario: Mapping[str, Any], kin: Any) -> RecoveryPla
     robot, rec = scenario["robot"], scenario["recovery"]
     if robot["kind"] != "serial":
         return None
-    from ft_sim.robots import build_manipulator  # noqa: PLC0415
+    from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
     from ft_supervisor.reposition import build_repositioner  # noqa: PLC0415
 
     dt = scenario["run"]["dt_s"]

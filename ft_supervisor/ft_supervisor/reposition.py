@@ -39,7 +39,7 @@ import numpy as np
 from ft_controller.coupling_control import steering_command
 from ft_controller.gains import gains_from_config
 from ft_msgs_py.samples import JointSample
-from ft_supervisor.planar_kinematics import LockedChain, PlanarChain
+from ft_robot_models.planar_kinematics import LockedChain, PlanarChain
 from ft_supervisor.planner_kinematics import check_path
 from ft_supervisor.position_ik import reach_margin
 from ft_supervisor.serial_recovery import coupling_measure

@@ -10,6 +10,8 @@ CODE = """
 import sys
 import ft_sim.simulator_core, ft_sim.fivebar_plant, ft_controller.controller_core
 import ft_supervisor.supervisor_core, ft_supervisor.planner_core, ft_supervisor.fivebar_planning
+import ft_robot_models.robots, ft_robot_models.fivebar, ft_robot_models.planar_kinematics
+import ft_robot_models.fivebar_kinematics
 ros = sorted(m for m in sys.modules if m.split('.')[0] in {'rclpy', 'sensor_msgs', 'std_msgs', 'rosgraph_msgs',
              'diagnostic_msgs', 'geometry_msgs', 'builtin_interfaces', 'ft_node_runtime'})
 print(','.join(ros))

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from ft_sim.robot_model import RobotDynamics
-from ft_sim.urdf import PlanarLink, planar_chain_urdf
+from ft_robot_models.robot_model import RobotDynamics
+from ft_robot_models.urdf import PlanarLink, planar_chain_urdf
 
 M1, M2 = 1.7, 0.9
 L1, L2 = 1.2, 0.8

@@ -7,9 +7,9 @@ asserted bound 7e-7, about 10x above.
 
 import numpy as np
 
+from ft_robot_models.serial_robot import serial_dynamics
 from ft_sim.actuators import ActuatorBank
 from ft_sim.serial_plant import SerialPlant
-from ft_sim.serial_robot import serial_dynamics
 
 DT = 1e-3
 BOUND = 7e-7

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from ft_sim.fivebar import (
+from ft_robot_models.fivebar import (
     PAPER_Q0_ACTIVE_DEG,
     PAPER_QF_ACTIVE_DEG,
     FiveBarGeometry,
     FiveBarModel,
     paper_fivebar_geometry,
 )
-from ft_supervisor.fivebar_kinematics import ee_derivatives, ik_derivatives
+from ft_robot_models.fivebar_kinematics import ee_derivatives, ik_derivatives
 from ft_supervisor.trajectories import s456
 
 SETS = ((0, 1), (0, 2))

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from ft_robot_models.fivebar import PAPER_Q0_ACTIVE_DEG, FiveBarModel, paper_fivebar_geometry
 from ft_sim.actuators import ActuatorBank, ActuatorFault
-from ft_sim.fivebar import PAPER_Q0_ACTIVE_DEG, FiveBarModel, paper_fivebar_geometry
 from ft_sim.fivebar_plant import FiveBarPlant
 
 DT = 1e-3

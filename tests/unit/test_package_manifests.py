@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {
     "ft_msgs_py": ROOT / "ft_msgs_py",
     "ft_node_runtime": ROOT / "ft_node_runtime",
+    "ft_robot_models": ROOT / "ft_robot_models",
     "ft_sim": ROOT / "ft_sim",
     "ft_controller": ROOT / "ft_controller",
     "ft_supervisor": ROOT / "ft_supervisor",

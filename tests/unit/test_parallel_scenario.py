@@ -162,7 +162,7 @@ def test_homogeneous_term_changes_the_split_not_the_generalised_torque():
     from ft_msgs_py.codes import Strategy
     from ft_msgs_py.layouts import SupervisorOutput
     from ft_msgs_py.samples import JointSample
-    from ft_sim.robots import build_manipulator, initial_joint_positions
+    from ft_robot_models.robots import build_manipulator, initial_joint_positions
 
     base = load_scenario("parallel_paper")
     eps = load_scenario("parallel_paper", ["controller.distribution_epsilon_nm=[5.0, -3.0, 2.0, 4.0]"])

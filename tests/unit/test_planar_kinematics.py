@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ft_supervisor.planar_kinematics import IKError, LockedChain, PlanarChain
+from ft_robot_models.planar_kinematics import IKError, LockedChain, PlanarChain
 
 PAPER_LENGTHS = (1.0, 1.0, 1.0, 1.0)
 
@@ -67,8 +67,8 @@ def test_ee_acceleration_along_a_path() -> None:
 
 
 def test_agrees_with_pinocchio() -> None:
-    from ft_sim.robot_model import RobotDynamics
-    from ft_sim.urdf import PlanarLink, planar_chain_urdf
+    from ft_robot_models.robot_model import RobotDynamics
+    from ft_robot_models.urdf import PlanarLink, planar_chain_urdf
 
     lengths = [1.0, 0.8, 0.6, 0.9]
     base_xy, base_yaw = (0.25, -0.4), 0.7

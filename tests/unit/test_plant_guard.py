@@ -16,12 +16,12 @@ from ft_bringup.summary import compute_summary
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.scenario import load_scenario
+from ft_robot_models.fivebar import PAPER_Q0_ACTIVE_DEG, FiveBarModel, paper_fivebar_geometry
+from ft_robot_models.serial_robot import serial_dynamics
 from ft_sim.actuators import ActuatorBank
-from ft_sim.fivebar import PAPER_Q0_ACTIVE_DEG, FiveBarModel, paper_fivebar_geometry
 from ft_sim.fivebar_plant import FiveBarPlant
 from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged
 from ft_sim.serial_plant import SerialPlant
-from ft_sim.serial_robot import serial_dynamics
 from ft_sim.simulator_core import build_simulator_core
 
 DT = 1e-3

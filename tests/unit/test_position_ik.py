@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ft_supervisor.planar_kinematics import IKError, LockedChain, PlanarChain
+from ft_robot_models.planar_kinematics import IKError, LockedChain, PlanarChain
 from ft_supervisor.position_ik import position_ik, position_ik_derivatives, position_reach, reach_margin
 
 CHAIN = PlanarChain([1.0, 1.0, 1.0, 1.0])

@@ -9,7 +9,7 @@ model re-expresses the fixed joint's placement, so bitwise equality is not expec
 import numpy as np
 import pytest
 
-from ft_sim.serial_robot import serial_dynamics
+from ft_robot_models.serial_robot import serial_dynamics
 
 TOL = 1e-10
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from ft_msgs_py.codes import ActuatorHealth
+from ft_robot_models.serial_robot import serial_dynamics, serial_urdf, shipped_serial_urdf
+from ft_robot_models.urdf import PlanarLink
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.integrators import rk4_second_order
 from ft_sim.serial_plant import SerialPlant
-from ft_sim.serial_robot import serial_dynamics, serial_urdf, shipped_serial_urdf
-from ft_sim.urdf import PlanarLink
 
 DT = 1e-3
 Q0 = np.radians([13.0, 9.0, 26.0, 9.0])  # about the paper's pose at 4.7 s

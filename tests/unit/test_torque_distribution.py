@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ft_sim.fivebar import FiveBarModel, paper_fivebar_geometry
+from ft_robot_models.fivebar import FiveBarModel, paper_fivebar_geometry
 
 SETS = ((0, 1), (0, 2))
 

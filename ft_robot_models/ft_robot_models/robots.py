@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from ft_sim import serial_robot
-from ft_sim.manipulator import SerialManipulator
-from ft_sim.robot_model import RobotDynamics
-from ft_sim.urdf import PlanarLink, slender_rod_mass
+from ft_robot_models import serial_robot
+from ft_robot_models.manipulator import SerialManipulator
+from ft_robot_models.robot_model import RobotDynamics
+from ft_robot_models.urdf import PlanarLink, slender_rod_mass
 
 NO_ERROR = {"inertia": 0.0, "com": 0.0, "mass": 0.0}
 
@@ -44,12 +44,12 @@ def _friction(robot: Mapping[str, Any]) -> tuple[np.ndarray | None, np.ndarray |
 
 
 def build_manipulator(robot: Mapping[str, Any], model_error: Mapping[str, float] = NO_ERROR):
-    """The model interface (``ft_sim.manipulator.Manipulator``) of the scenario's robot."""
+    """The model interface (``ft_robot_models.manipulator.Manipulator``) of the scenario's robot."""
     viscous, coulomb = _friction(robot)
     if robot["kind"] == "serial":
         return SerialManipulator(serial_dynamics(robot, model_error), viscous, coulomb)
     if robot["kind"] == "fivebar":
-        from ft_sim.fivebar import FiveBarModel  # noqa: PLC0415 (five-bar loaded on demand)
+        from ft_robot_models.fivebar import FiveBarModel  # noqa: PLC0415 (five-bar loaded on demand)
 
         return FiveBarModel(fivebar_geometry(robot, model_error))
     raise ValueError(f"robot.kind: unknown robot kind {robot['kind']!r}")
@@ -58,7 +58,7 @@ def build_manipulator(robot: Mapping[str, Any], model_error: Mapping[str, float]
 def fivebar_geometry(robot: Mapping[str, Any], model_error: Mapping[str, float] = NO_ERROR):
     """The five-bar geometry of the scenario (lengths, inertias, masses with model error); leg 1's elbow
     branch is FiveBarGeometry's default (-1, the paper's start). ValueError names a missing field."""
-    from ft_sim.fivebar import FiveBarGeometry  # noqa: PLC0415
+    from ft_robot_models.fivebar import FiveBarGeometry  # noqa: PLC0415
 
     for key in ("base_separation_m", "leg2_elbow"):
         if robot.get(key) is None:

@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from ft_sim.robot_model import GRAVITY_M_S2, RobotDynamics
-from ft_sim.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
+from ft_robot_models.robot_model import GRAVITY_M_S2, RobotDynamics
+from ft_robot_models.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
 
 PAPER_LENGTHS_M = (1.0, 1.0, 1.0, 1.0)
 PAPER_IZZ_KG_M2 = (0.05, 0.03, 0.02, 0.075)

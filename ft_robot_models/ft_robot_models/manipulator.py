@@ -12,8 +12,8 @@ from typing import Protocol
 
 import numpy as np
 
-from ft_sim.joint_vectors import COULOMB_SMOOTHING_RAD_S
-from ft_sim.robot_model import RobotDynamics
+from ft_robot_models.friction import COULOMB_SMOOTHING_RAD_S
+from ft_robot_models.robot_model import RobotDynamics
 
 
 class Manipulator(Protocol):

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import pinocchio as pin
 
-from ft_sim.robot_model import GRAVITY_M_S2, RobotDynamics
-from ft_sim.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
+from ft_robot_models.robot_model import GRAVITY_M_S2, RobotDynamics
+from ft_robot_models.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
 
 FIVEBAR_JOINT_NAMES = ("leg1_phi1", "leg1_phi2", "leg2_phi1", "leg2_phi2")
 PAPER_FIVEBAR_LENGTHS_M = (1.0, 0.8, 1.0, 0.8)

@@ -1,7 +1,7 @@
 """Planner-side kinematics of the five-bar: end-effector and joint path derivatives (pure numpy).
 
 End effector = leg 1's tip (x, y) [m] in the world frame. Joint order and conventions are those of
-``ft_sim.fivebar`` (indices 0..3 = leg1_phi1, leg1_phi2, leg2_phi1, leg2_phi2, relative angles [rad]).
+``ft_robot_models.fivebar`` (indices 0..3 = leg1_phi1, leg1_phi2, leg2_phi1, leg2_phi2, relative angles [rad]).
 Joint rates and accelerations returned here satisfy the closure to first and second order:
 A qd = 0 and A qdd = -Adot qd.
 """
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ft_sim.fivebar import FiveBarModel
+from ft_robot_models.fivebar import FiveBarModel
 
 
 def ee_derivatives(
