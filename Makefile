@@ -3,7 +3,7 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-PACKAGES := ft_msgs_py ft_node_runtime ft_robot_models ft_sim ft_controller ft_supervisor ros2_ws/ft_bringup
+PACKAGES := ft_msgs_py ft_scenario ft_node_runtime ft_robot_models ft_sim ft_controller ft_supervisor ros2_ws/ft_bringup
 PKG_SOURCES := $(shell find $(PACKAGES) -name setup.py -o -name package.xml 2>/dev/null)
 OUT ?= runs/paper
 PYTEST_ARGS ?=

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ft_controller.controller_core import build_controller_core
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.planner_core import build_planner_core

@@ -32,7 +32,7 @@ from typing import Any
 
 from ft_bringup import direct_runner, run_log
 from ft_msgs_py import convert
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 LATENCY = ["detection.latency_s=0.02"]
 CASES: dict[str, tuple[str, list[str]]] = {

@@ -23,7 +23,7 @@ from contextlib import redirect_stderr
 from pathlib import Path
 
 from ft_bringup.graph_runner import run_graph
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 
 def main() -> int:

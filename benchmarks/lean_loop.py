@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ft_bringup import direct_runner
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 from ft_robot_models.robots import serial_dynamics
 
 

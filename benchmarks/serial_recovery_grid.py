@@ -90,7 +90,7 @@ def run_case(case: tuple[str, str, float, float]) -> dict[str, Any]:
     """One run: (strategy, joint, onset [s], latency [s]) -> its outcome."""
     from ft_bringup.direct_runner import simulate  # noqa: PLC0415
     from ft_bringup.summary import compute_summary  # noqa: PLC0415
-    from ft_msgs_py.scenario import load_scenario  # noqa: PLC0415
+    from ft_scenario.scenario import load_scenario  # noqa: PLC0415
 
     _stop_at_safe_stop()
     strategy, joint, onset, latency = case

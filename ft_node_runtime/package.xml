@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ft_msgs_py</exec_depend>
+  <exec_depend>ft_scenario</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ft_msgs_py.scenario import GAIN_SETS
+from ft_scenario.scenario import GAIN_SETS
 
 
 @dataclass(frozen=True)

@@ -248,7 +248,7 @@ class LockstepNode(node_common.GraphNode):
         if scenario is None:
             if not scenario_file:
                 raise ValueError(f"{name}: parameter scenario_file is empty (path to the scenario YAML)")
-            from ft_msgs_py.scenario import load_scenario
+            from ft_scenario.scenario import load_scenario
 
             scenario = load_scenario(scenario_file, [])
         self.scenario = scenario

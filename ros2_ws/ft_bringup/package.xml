@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ft_msgs_py</exec_depend>
+  <exec_depend>ft_scenario</exec_depend>
   <exec_depend>ft_node_runtime</exec_depend>
   <exec_depend>ft_robot_models</exec_depend>
   <exec_depend>ft_sim</exec_depend>

@@ -49,7 +49,7 @@ RELAXED_PEER_TIMEOUT_S = 5.0
 
 
 def load(name: str, overrides: Sequence[str] = ()) -> dict[str, Any]:
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     return load_scenario(name, list(overrides))
 
@@ -119,7 +119,7 @@ class LaunchedGraph:
 
     def __init__(self, root: Path, domain_id: int, scenario: dict[str, Any], *, observer: bool = True,
                  peer_timeout_s: float = RELAXED_PEER_TIMEOUT_S, record: bool = True) -> None:
-        from ft_msgs_py.scenario import dump_scenario
+        from ft_scenario.scenario import dump_scenario
 
         self.root = root
         self.domain_id = domain_id

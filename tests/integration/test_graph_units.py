@@ -56,7 +56,7 @@ def test_contract_matches_the_topic_table() -> None:
 
 @pytest.mark.parametrize("name", ["serial_nominal", "serial_paper_gain1"])
 def test_initial_mode_is_the_supervisors(name: str) -> None:
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
     from ft_supervisor.supervisor_core import build_supervisor_core
 
     scenario = load_scenario(name, [])
@@ -72,7 +72,7 @@ def test_raw_float64_multiarray_decoding_matches_rclpy() -> None:
     from ft_msgs_py import convert
     from ft_msgs_py.layouts import DesiredState
     from ft_msgs_py.samples import FaultTruth
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     scenario = load_scenario("serial_paper_gain1", [])
     n = len(scenario["robot"]["joint_names"])
@@ -127,7 +127,7 @@ def test_run_parameter_files(tmp_path: Path) -> None:
 def test_every_declared_parameter_is_in_the_shipped_file(tmp_path: Path, domain_id: int) -> None:
     """Build the five nodes in one context from the run's files: no parameter is undocumented."""
     from ft_bringup.composed import build_nodes
-    from ft_msgs_py.scenario import dump_scenario, load_scenario
+    from ft_scenario.scenario import dump_scenario, load_scenario
 
     dump_scenario(load_scenario("serial_nominal", ["run.duration_s=0.01"]), tmp_path / "s.yaml")
     nodes = list(lockstep.GRAPH_NODES)
@@ -152,7 +152,7 @@ def test_every_declared_parameter_is_in_the_shipped_file(tmp_path: Path, domain_
 def _composed(tmp_path: Path, domain_id: int, intra_process: bool) -> tuple[Any, list[node_common.GraphNode]]:
     """The five nodes of a 10 ms run built in one context, as the composed process builds them."""
     from ft_bringup.composed import build_nodes
-    from ft_msgs_py.scenario import dump_scenario, load_scenario
+    from ft_scenario.scenario import dump_scenario, load_scenario
 
     dump_scenario(load_scenario("serial_nominal", ["run.duration_s=0.01"]), tmp_path / "s.yaml")
     nodes = list(lockstep.GRAPH_NODES)
@@ -364,7 +364,7 @@ def test_graph_env_is_isolated() -> None:
 
 @pytest.fixture
 def node_files(tmp_path: Path) -> dict[str, Path]:
-    from ft_msgs_py.scenario import dump_scenario, load_scenario
+    from ft_scenario.scenario import dump_scenario, load_scenario
 
     dump_scenario(load_scenario("serial_nominal", ["run.duration_s=0.05"]), tmp_path / "s.yaml")
     return graph_runner.write_params(tmp_path / "params", tmp_path / "s.yaml", list(lockstep.GRAPH_NODES),

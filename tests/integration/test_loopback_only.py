@@ -84,7 +84,7 @@ def _replay_sockets(domain_id: int, log: Path, *flags: str) -> list[tuple[str, s
 
 def test_replay_binds_loopback_only_unless_opened(tmp_path: Path, domain_id: int) -> None:
     from ft_bringup.direct_runner import run_direct
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     run_direct(load_scenario("serial_nominal", ["run.duration_s=0.5"]), tmp_path, None)
     log = tmp_path / "run.mcap"

@@ -14,7 +14,7 @@ from ft_bringup.campaign_point import _non_finite, flatten
 from ft_bringup.campaign_report import read_results, write_report, write_results
 from ft_bringup.campaign_spec import SpecError, load_campaign, override_item, point_id
 from ft_bringup.cli import main
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 FIXED = ["faults=[{joint: leg2_phi2, time_s: 0.3}]", "run.duration_s=1.0", "detection.latency_s=0.02"]
 # 4 base separations x 2 failing joints; a 5 m separation puts the path out of the legs' reach, which

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from ft_bringup import cli, exit_codes
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 SHORT = ["--set", "run.duration_s=0.2", "--no-figures", "--quiet"]
 

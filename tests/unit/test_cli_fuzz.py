@@ -22,7 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ft_bringup import cli, exit_codes
-from ft_msgs_py.scenario import SCHEMA, resolve_scenario_path, shipped_scenarios
+from ft_scenario.scenario import SCHEMA, resolve_scenario_path, shipped_scenarios
 
 FULL = os.environ.get("FT_FUZZ") == "full"
 N_FILES, N_RUNS, N_LOGS = (1200, 150, 150) if FULL else (150, 12, 25)

@@ -1,4 +1,4 @@
-"""The cores (dynamics, control, detection, planning) never import ROS nor the node runtime
+"""The cores (dynamics, control, detection, planning) and the scenario never import ROS nor the node runtime
 (``ft_node_runtime``): checked in a fresh interpreter."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ import sys
 
 CODE = """
 import sys
+import ft_scenario.scenario, ft_scenario.yaml_numbers
 import ft_sim.simulator_core, ft_sim.fivebar_plant, ft_controller.controller_core
 import ft_supervisor.supervisor_core, ft_supervisor.planner_core, ft_supervisor.fivebar_planning
 import ft_robot_models.robots, ft_robot_models.fivebar, ft_robot_models.planar_kinematics

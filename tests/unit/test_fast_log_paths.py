@@ -225,7 +225,7 @@ def test_supervisor_output_and_desired_state_round_trip_their_arrays() -> None:
 
 def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_every_steps: int) -> None:
     from ft_bringup import run_log
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     monkeypatch.setattr(run_log, "CHECK_EVERY_STEPS", check_every_steps)
     rng = np.random.default_rng(17)

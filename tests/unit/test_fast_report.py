@@ -17,7 +17,7 @@ from ft_bringup.run_record import load_run
 from ft_bringup.summary import compute_summary
 from ft_msgs_py import convert
 from ft_msgs_py.layouts import supervisor_layout
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 # a failure that is detected in 20 ms, recovered and followed by inverse-kinematics tracking
 SERIAL = ["detection.latency_s=0.02", "run.duration_s=6.0"]

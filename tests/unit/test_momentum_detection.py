@@ -9,8 +9,8 @@ import pytest
 from ft_bringup.direct_runner import simulate
 from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import topics as T
-from ft_msgs_py.scenario import ScenarioError, load_scenario
 from ft_node_runtime import lockstep
+from ft_scenario.scenario import ScenarioError, load_scenario
 from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.isolation import SignatureWindow, isolate
 from ft_supervisor.momentum_detector import MomentumDetector

@@ -17,6 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {
     "ft_msgs_py": ROOT / "ft_msgs_py",
+    "ft_scenario": ROOT / "ft_scenario",
     "ft_node_runtime": ROOT / "ft_node_runtime",
     "ft_robot_models": ROOT / "ft_robot_models",
     "ft_sim": ROOT / "ft_sim",

@@ -14,7 +14,7 @@ import pytest
 
 import ft_bringup.direct_runner as direct_runner
 from ft_msgs_py.codes import Stage
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 from ft_supervisor.planner_core import build_planner_core
 
 PARALLEL = ("parallel_nominal", "parallel_paper", "parallel_gain2")

@@ -12,7 +12,7 @@ import pytest
 from ft_bringup.direct_runner import simulate
 from ft_bringup.run_record import load_run
 from ft_bringup.summary import compute_summary
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(os.environ.get("FT_SWEEPS") != "1", reason="long sweep: set FT_SWEEPS=1")
 

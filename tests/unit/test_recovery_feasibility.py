@@ -8,7 +8,7 @@ import pytest
 
 from ft_controller.torque_limits import acceleration_scale, limited_computed_torque
 from ft_msgs_py.samples import JointSample
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 from ft_supervisor.planner_kinematics import build_planner_kinematics, check_path
 from ft_supervisor.recovery_plan import TORQUE_MARGIN, build_recovery_planner
 

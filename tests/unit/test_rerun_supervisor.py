@@ -15,7 +15,7 @@ from ft_bringup.cli import main as ft_main
 from ft_bringup.direct_runner import run_direct
 from ft_bringup.rerun import rerun_supervisor, run_rerun
 from ft_bringup.run_record import RunLogError
-from ft_msgs_py.scenario import ScenarioError, load_scenario
+from ft_scenario.scenario import ScenarioError, load_scenario
 
 # phi3 fails at 0.2 s, detected 0.2 s later (step 400 of dt 1 ms), emergency until 0.5 s.
 SHORT = ["run.duration_s=0.5", "faults.0.time_s=0.2"]

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from ft_bringup.cli import main
-from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
+from ft_scenario.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 GOOD = """
 name: t

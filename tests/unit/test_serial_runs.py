@@ -10,7 +10,7 @@ import pytest
 from ft_bringup.cli import main
 from ft_bringup.direct_runner import simulate
 from ft_bringup.run_record import load_run
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 from ft_supervisor.planner_core import build_planner_core
 
 NO_ERROR = ["controller.model_error.inertia=0", "controller.model_error.com=0"]

@@ -7,7 +7,7 @@ import pytest
 
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 from ft_sim.simulator_core import build_simulator_core
 
 

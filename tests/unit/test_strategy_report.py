@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ft_bringup.strategy_report import BASES, STRATEGY_SETS, limits_plan, strategy_plan, strategy_section
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 
 def summary(success: bool, safe_stop: str | None = None, reposition: dict | None = None) -> dict:

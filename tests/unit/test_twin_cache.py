@@ -11,7 +11,7 @@ import pytest
 
 from ft_bringup import twin_cache
 from ft_bringup.direct_runner import simulate
-from ft_msgs_py.scenario import load_scenario
+from ft_scenario.scenario import load_scenario
 
 SHORT = ["run.duration_s=0.6", "faults.0.time_s=0.3"]
 

@@ -175,7 +175,7 @@ def run_bench(args: argparse.Namespace) -> int:
     """``ft bench``: print the wall times and their ratios; 0 if every measurement ran."""
     from ft_bringup.direct_runner import run_direct
     from ft_bringup.graph_runner import graph_domain
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, list(args.overrides))
     dt = float(scenario["run"]["dt_s"])

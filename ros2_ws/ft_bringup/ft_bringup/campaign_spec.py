@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ft_msgs_py.scenario import (
+from ft_scenario.scenario import (
     SCENARIO_PACKAGE,
     ScenarioError,
     _plain,

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ft_bringup.run_pipeline import run_scenario
-from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
+from ft_scenario.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 

@@ -245,7 +245,7 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
         raise ValueError(f"peer_timeout_s: must be > 0 s (got {peer_timeout_s!r})")
     if not float(rate) >= 0:
         raise ValueError(f"rate: must be >= 0 (0 = unpaced; got {rate!r})")
-    from ft_msgs_py.scenario import dump_scenario
+    from ft_scenario.scenario import dump_scenario
 
     out = Path(out_dir)
     graph_dir = out / "graph"
@@ -445,7 +445,7 @@ def run_launch(args: argparse.Namespace) -> int:
     import tempfile
 
     from ft_bringup import exit_codes, output_paths, run_budget
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     if not args.rate > 0:
         print(f"ft launch: error: --rate: must be > 0 (got {args.rate})", file=sys.stderr)

@@ -18,7 +18,7 @@ from typing import Any
 from ft_bringup.paper_media import RECOVERING_VARIANTS, with_media, write_paper_media
 from ft_bringup.run_pipeline import run_scenario
 from ft_bringup.strategy_report import limits_plan, strategy_plan, strategy_section
-from ft_msgs_py.scenario import ScenarioError, load_scenario, shipped_scenarios
+from ft_scenario.scenario import ScenarioError, load_scenario, shipped_scenarios
 
 SERIAL = ("serial_nominal", "serial_paper_gain1", "serial_paper_gain2", "serial_gain3", "serial_model_error_large",
           "serial_observer_gain1", "serial_observer_gain2")

@@ -112,7 +112,7 @@ class RecorderNode(node_common.GraphNode):
 
             topics = recorded_topics(graph_nodes)
         if scenario is None and scenario_file:
-            from ft_msgs_py.scenario import load_scenario
+            from ft_scenario.scenario import load_scenario
 
             scenario = load_scenario(scenario_file, [])
         extra = {"recorder": name} if scenario is None else scenario_metadata(scenario)

@@ -66,7 +66,7 @@ class RerunResult:
 
 
 def _scenario_with(scenario: dict[str, Any], overrides: Sequence[str], source: str) -> dict[str, Any]:
-    from ft_msgs_py.scenario import _plain, apply_override, validate_scenario  # noqa: PLC0415
+    from ft_scenario.scenario import _plain, apply_override, validate_scenario  # noqa: PLC0415
 
     if not overrides:
         return scenario
@@ -222,7 +222,7 @@ def format_result(res: RerunResult) -> str:
 def run_rerun(path: str, overrides: Sequence[str] = (), quiet: bool = False, allow_partial: bool = False) -> int:
     """CLI entry: print the comparison; 0 identical, 1 different or a damaged log (unless
     ``allow_partial``: then only what is missing is said), 2 bad log or override."""
-    from ft_msgs_py.scenario import ScenarioError  # noqa: PLC0415
+    from ft_scenario.scenario import ScenarioError  # noqa: PLC0415
 
     try:
         res = rerun_supervisor(path, overrides)

@@ -36,7 +36,7 @@ def topic_specs() -> list[TopicSpec]:
 
 
 def scenario_metadata(scenario: Mapping[str, Any]) -> dict[str, str]:
-    from ft_msgs_py.scenario import _plain  # noqa: PLC0415
+    from ft_scenario.scenario import _plain  # noqa: PLC0415
 
     return {SCENARIO_KEY: yaml.safe_dump(_plain(scenario), sort_keys=False)}
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ft_bringup import exit_codes
-from ft_msgs_py.scenario import dump_scenario
+from ft_scenario.scenario import dump_scenario
 
 if TYPE_CHECKING:  # the CLI imports this module: the log reader, rclpy and the cores only when used
     from ft_bringup.run_record import RunRecord

@@ -21,7 +21,7 @@ from ft_bringup.run_log import SCENARIO_KEY
 from ft_msgs_py import topics as T
 from ft_msgs_py.foreign import STEP_DIGITS
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
-from ft_msgs_py.scenario import ScenarioError, validate_scenario
+from ft_scenario.scenario import ScenarioError, validate_scenario
 
 
 class RunLogError(ValueError):

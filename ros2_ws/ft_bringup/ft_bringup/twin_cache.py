@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ft_msgs_py.scenario import _plain, validate_scenario
+from ft_scenario.scenario import _plain, validate_scenario
 
 #: Scenario sections that act only once an actuator has failed (reset to their defaults in the twin).
 FAILURE_ONLY_SECTIONS = ("detection", "recovery", "brake", "success")
@@ -76,7 +76,7 @@ def code_version() -> str:
 
         h = hashlib.sha256(f"numpy {np.__version__} pin {version('pin')}".encode())
         # one module of each core package: its folder
-        for module in ("ft_msgs_py.scenario", "ft_robot_models.robots", "ft_sim.simulator_core",
+        for module in ("ft_scenario.scenario", "ft_robot_models.robots", "ft_sim.simulator_core",
                        "ft_controller.controller_core", "ft_supervisor.supervisor_core"):
             root = Path(importlib.import_module(module).__file__).parent
             for path in sorted(root.rglob("*")):

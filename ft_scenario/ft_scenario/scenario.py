@@ -248,7 +248,7 @@ def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> dict[str,
 
 def _read_yaml(path: Path) -> Any:
     """The YAML document in ``path`` (YAML 1.2 floats: ``yaml_numbers``); ScenarioError naming the file."""
-    from ft_msgs_py.yaml_numbers import load  # noqa: PLC0415
+    from ft_scenario.yaml_numbers import load  # noqa: PLC0415
 
     try:
         data = path.read_bytes()
@@ -289,7 +289,7 @@ def apply_override(tree: dict[str, Any], item: str, source: str = "--set") -> No
     """Apply one ``a.b.c=value`` override in place (list elements by index: ``faults.0.time_s=5``)."""
     if "=" not in item:
         raise ScenarioError(f"--set {item}: expected key.path=value")
-    from ft_msgs_py.yaml_numbers import load  # noqa: PLC0415
+    from ft_scenario.yaml_numbers import load  # noqa: PLC0415
 
     key, text = item.split("=", 1)
     if not key.strip() or any(not part for part in key.strip().split(".")):
