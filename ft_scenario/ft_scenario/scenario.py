@@ -1,212 +1,47 @@
-"""Scenario files: schema, defaults, validation, ``--set`` overrides. Every node reads the same file.
+"""Scenario files: loading, ``--set`` overrides, validation against the typed schema (``ft_scenario.model``).
 
-A scenario is YAML; after ``load_scenario`` it is a plain dict with every default filled in (what
-``scenario.yaml`` of a run holds). Any problem raises ``ScenarioError`` with one line that names the
-file, the field (dotted path) and the value. Units are in the field names (_s, _m, _deg, _nm ...).
+A scenario is YAML; ``load`` and ``validate`` give the typed ``Scenario`` with every default filled in
+(``Scenario.to_dict()`` is what ``scenario.yaml`` of a run holds). Any problem raises ``ScenarioError``
+with one line that names the file, the field (dotted path) and the value. Units are in the field names
+(_s, _m, _deg, _nm ...).
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from ft_scenario.model import (  # noqa: F401 -- GAIN_SETS and the joint names are read from here too
+    FIVEBAR_JOINTS,
+    GAIN_SETS,
+    ROBOT_DEFAULTS,
+    SERIAL_JOINTS,
+    TRAJECTORY_DEFAULTS,
+    F,
+    Fault,
+    Scenario,
+    from_plain,
+    schema_of,
+    to_plain,
+)
+
 SCENARIO_PACKAGE = "ft_bringup"
 SCENARIO_DIR = "config/scenarios"
-
-GAIN_SETS: dict[str, tuple[float, float, float]] = {
-    # (Kv, Kp, KI) of the paper; poles of s^3 + Kv s^2 + Kp s + KI
-    "I": (15.0, 74.0, 120.0),  # -4, -5, -6
-    "II": (30.0, 299.0, 990.0),  # -9, -10, -11
-    "III": (60.0, 1199.0, 7980.0),  # -19, -20, -21
-}
-
-SERIAL_JOINTS = ["phi1", "phi2", "phi3", "phi4"]
-FIVEBAR_JOINTS = ["leg1_phi1", "leg1_phi2", "leg2_phi1", "leg2_phi2"]
-
-ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
-    "serial": {
-        "joint_names": SERIAL_JOINTS,
-        "lengths_m": [1.0, 1.0, 1.0, 1.0],
-        "izz_kgm2": [0.05, 0.03, 0.02, 0.075],
-        "masses_kg": None,
-        "com_fraction": [0.5, 0.5, 0.5, 0.5],
-        "base_separation_m": None,
-        "leg2_elbow": None,
-    },
-    "fivebar": {
-        "joint_names": FIVEBAR_JOINTS,
-        "lengths_m": [1.0, 0.8, 1.0, 0.8],
-        "izz_kgm2": [0.25, 0.1, 0.25, 0.1],
-        "masses_kg": None,
-        "com_fraction": [0.5, 0.5, 0.5, 0.5],
-        "base_separation_m": 0.5,
-        "leg2_elbow": 1,
-    },
-}
-
-TRAJECTORY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "serial": {"joints": SERIAL_JOINTS, "start_deg": [0.0, 0.0, 0.0, 0.0], "end_deg": [30.0, 20.0, 60.0, 20.0]},
-    "fivebar": {"joints": ["leg1_phi1", "leg1_phi2"], "start_deg": [120.0, -90.0], "end_deg": [60.0, -30.0]},
-}
 
 
 class ScenarioError(ValueError):
     """A scenario problem, one line: '<file>: <field>: <what> (got <value>)'."""
 
 
-# --- the schema -------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class F:
-    """One leaf field: kind is 'float', 'int', 'bool', 'str', 'floats' (list), 'strs' (list), 'gains'."""
-
-    kind: str
-    default: Any = None
-    check: Callable[[Any], str | None] | None = None
-    nullable: bool = False
-    choices: tuple[str, ...] = ()
-
-
-def _positive(v: Any) -> str | None:
-    return None if v > 0 else "must be > 0"
-
-
-def _nonneg(v: Any) -> str | None:
-    return None if v >= 0 else "must be >= 0"
-
-
-def _all_positive(v: Sequence[float]) -> str | None:
-    return None if all(x > 0 for x in v) else "every value must be > 0"
-
-
-def _all_nonneg(v: Sequence[float]) -> str | None:
-    return None if all(x >= 0 for x in v) else "every value must be >= 0"
-
-
-def _fraction(v: float) -> str | None:
-    return None if 0.0 <= v <= 1.0 else "must be within [0, 1]"
-
-
-def _fractions(v: Sequence[float]) -> str | None:
-    return None if all(0.0 < x < 1.0 for x in v) else "every value must be within (0, 1)"
-
-
-def _error_fraction(v: float) -> str | None:
-    return None if -0.9 < v < 0.9 else "must be within (-0.9, 0.9)"
-
-
-SCHEMA: dict[str, Any] = {
-    "name": F("str", ""),
-    "description": F("str", ""),
-    "robot": {
-        "kind": F("str", "serial", choices=("serial", "fivebar")),
-        "joint_names": F("strs"),
-        "lengths_m": F("floats", check=_all_positive),
-        "izz_kgm2": F("floats", check=_all_positive),
-        "masses_kg": F("floats", check=_all_positive, nullable=True),
-        "com_fraction": F("floats", check=_fractions),
-        "gravity_m_s2": F("float", 9.81, check=_nonneg),
-        "base_separation_m": F("float", check=_positive, nullable=True),
-        "leg2_elbow": F("int", nullable=True, check=lambda v: None if v in (-1, 1) else "must be -1 or 1"),
-        "torque_limits_nm": F("floats", check=_all_positive, nullable=True),
-        "viscous_friction_nms_per_rad": F("floats", check=_all_nonneg, nullable=True),
-        "coulomb_friction_nm": F("floats", check=_all_nonneg, nullable=True),
-    },
-    "run": {
-        "dt_s": F("float", 0.001, check=lambda v: None if 0 < v <= 0.1 else "must be within (0, 0.1]"),
-        "substeps": F("int", 1, check=_positive),
-        "duration_s": F("float", check=_positive, nullable=True),
-    },
-    "trajectory": {
-        "duration_s": F("float", 10.0, check=_positive),
-        "joints": F("strs"),
-        "start_deg": F("floats"),
-        "end_deg": F("floats"),
-    },
-    "controller": {
-        "gains": F("gains", "I"),
-        "model_error": {
-            "inertia": F("float", 0.0, check=_error_fraction),
-            "com": F("float", 0.0, check=_error_fraction),
-            "mass": F("float", 0.0, check=_error_fraction),
-        },
-        "reset_integral_on_switch": F("bool", True),
-        # five-bar: epsilon of the homogeneous term (I - G+ G) epsilon of eq. 3, one value per joint [N m]
-        "distribution_epsilon_nm": F("floats", nullable=True),
-    },
-    "faults": "FAULT_LIST",
-    "detection": {
-        "method": F("str", "latency", choices=("latency", "momentum")),
-        "latency_s": F("float", 0.2, check=_nonneg),
-        # momentum: the generalized-momentum residual (docs/DECISIONS.md, "Detection and stages")
-        "observer_gain_per_s": F("float", 100.0, check=lambda v: None if 0 < v <= 1000 else "must be within (0, 1000]"),
-        "model_uncertainty": {
-            "inertia": F("float", 0.1, check=_nonneg),
-            "com": F("float", 0.05, check=_nonneg),
-            "mass": F("float", 0.0, check=_nonneg),
-        },
-        "noise_sigmas": F("float", 5.0, check=_positive),
-        "threshold_floor_nm": F("float", 0.2, check=_nonneg),
-        "debounce_steps": F("int", 3, check=_positive),
-        "max_unexplained": F("float", 0.5, check=_fraction),
-        "full_failure_below": F("float", 0.3, check=_fraction),
-        "effectiveness_window_s": F("float", 0.03, check=_positive),
-        "isolation_timeout_s": F("float", 0.05, check=_positive),
-        "settle_s": F("float", 0.005, check=_nonneg),
-    },
-    "recovery": {
-        "strategy": F("str", "failure_point", choices=("failure_point", "rejoin", "reposition")),
-        # serial: follow (x, y, phi) 'pose', (x, y) 'position', or 'auto': the pose where feasible
-        "task": F("str", "auto", choices=("pose", "position", "auto")),
-        # the recovery polynomial's longest duration when stretched for robot.torque_limits_nm [s]
-        "max_recovery_s": F("float", 2.0, check=_positive),
-        # strategy reposition: longest steering of the failed joint [s], the reach margin the new lock
-        # angle must leave along the rest of the path [m], the weakest coupling accepted [-]
-        "reposition_max_s": F("float", 1.5, check=_positive),
-        "reposition_margin_m": F("float", 0.05, check=_nonneg),
-        "min_coupling": F("float", 0.05, check=_positive),
-        # strategy reposition: if no lock angle keeps the path from the failure point, rejoin later
-        "reposition_rejoin": F("bool", True),
-        "emergency_s": F("float", 0.1, check=_positive),
-        "recovery_s": F("float", 0.5, check=_positive),
-        "rejoin_lead_s": F("float", 0.0, check=_nonneg),
-        "emergency_reference": F("str", "hold", choices=("hold", "decelerate")),
-        "min_active_set_condition": F("float", 50.0, check=_positive),
-        # a detected partial failure is compensated (command / effectiveness) down to this effectiveness
-        "partial_min_effectiveness": F("float", 0.3, check=_fraction),
-        # ... and handled as a full failure once its compensated command stays at the torque limit this long
-        "partial_saturation_s": F("float", 0.02, check=_positive),
-    },
-    "brake": {
-        "viscous_nms_per_rad": F("float", 1.0e5, check=_positive),
-        "max_torque_nm": F("float", 100.0, check=_positive),
-        "lock_speed_rad_s": F("float", 1.0e-3, check=_positive),
-    },
-    "sensors": {
-        "position_noise_std_rad": F("float", 0.0, check=_nonneg),
-        "velocity_noise_std_rad_s": F("float", 0.0, check=_nonneg),
-        "position_quantum_rad": F("float", 0.0, check=_nonneg),
-        "seed": F("int", 0),
-    },
-    "success": {
-        "final_ee_error_m": F("float", 0.01, check=_positive),
-        "rms_ee_error_after_recovery_m": F("float", 0.01, check=_positive),
-    },
-}
-
-FAULT_SCHEMA: dict[str, F] = {
-    "joint": F("str"),
-    "time_s": F("float"),
-    "kind": F("str", "full", choices=("full", "partial")),
-    "effectiveness": F("float", 0.0, check=_fraction),
-    "torque_limit_nm": F("float", math.inf, check=_positive),
-}
+#: The schema as a nested tree of field specs, read from the typed sections (``ft_scenario.model``).
+SCHEMA: dict[str, Any] = schema_of(Scenario)
+FAULT_SCHEMA: dict[str, F] = schema_of(Fault)
 
 
 # --- loading ----------------------------------------------------------------------------------
@@ -231,6 +66,11 @@ def resolve_scenario_path(name_or_path: str) -> Path:
 
 
 def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """``load`` as plain data (dicts and lists)."""
+    return load(name_or_path, overrides).to_dict()
+
+
+def load(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario:
     """Read, override (``key.path=value``, value parsed as YAML), validate and fill a scenario."""
     path = resolve_scenario_path(name_or_path)
     raw = _read_yaml(path)
@@ -241,7 +81,7 @@ def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> dict[str,
     for item in overrides:
         apply_override(raw, item, str(path))
     try:
-        return validate_scenario(raw, str(path))
+        return validate(raw, str(path))
     except ScenarioError as exc:
         raise _blame_override(exc, str(path), overrides) from None
 
@@ -332,8 +172,13 @@ def _list_item(node: list, part: str, item: str) -> Any:
 
 
 def validate_scenario(raw: Mapping[str, Any], source: str = "<scenario>") -> dict[str, Any]:
-    """Check types and ranges and fill every default; returns a new dict."""
-    tree = copy.deepcopy(dict(raw))
+    """``validate`` as plain data (dicts and lists)."""
+    return validate(raw, source).to_dict()
+
+
+def validate(raw: Mapping[str, Any] | Scenario, source: str = "<scenario>") -> Scenario:
+    """Check types and ranges and fill every default: the typed ``Scenario`` (``raw`` is not changed)."""
+    tree = copy.deepcopy(raw.to_dict() if isinstance(raw, Scenario) else dict(raw))
     robot = tree.get("robot") or {}
     if not isinstance(robot, dict):
         raise ScenarioError(f"{source}: robot: must be a mapping (got {robot!r})")
@@ -342,7 +187,7 @@ def validate_scenario(raw: Mapping[str, Any], source: str = "<scenario>") -> dic
         raise ScenarioError(f"{source}: robot.kind: must be one of serial, fivebar (got {kind!r})")
     out = _fill(tree, SCHEMA, "", source, kind)
     _cross_checks(out, source)
-    return out
+    return from_plain(Scenario, out)
 
 
 def _fill(tree: Any, schema: Mapping[str, Any], prefix: str, source: str, kind: str) -> dict[str, Any]:
@@ -536,14 +381,9 @@ def run_duration_s(s: Mapping[str, Any]) -> float:
     return duration
 
 
-def dump_scenario(scenario: Mapping[str, Any], path: str | Path) -> None:
+def dump_scenario(scenario: Mapping[str, Any] | Scenario, path: str | Path) -> None:
     """Write the filled scenario as YAML (``scenario.yaml`` of a run)."""
-    Path(path).write_text(yaml.safe_dump(_plain(scenario), sort_keys=False))
+    Path(path).write_text(yaml.safe_dump(to_plain(scenario), sort_keys=False))
 
 
-def _plain(v: Any) -> Any:
-    if isinstance(v, Mapping):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
+_plain = to_plain
