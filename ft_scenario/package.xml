@@ -7,7 +7,6 @@
   <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>ft_msgs_py</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
