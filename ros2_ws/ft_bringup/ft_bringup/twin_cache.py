@@ -75,8 +75,8 @@ def code_version() -> str:
         from importlib.metadata import version  # noqa: PLC0415
 
         h = hashlib.sha256(f"numpy {np.__version__} pin {version('pin')}".encode())
-        # one module of each core package: its folder
-        for module in ("ft_scenario.scenario", "ft_robot_models.robots", "ft_sim.simulator_core",
+        # one module of each package a fault-free run executes: its folder
+        for module in ("ft_msgs_py.layouts", "ft_scenario.scenario", "ft_robot_models.robots", "ft_sim.simulator_core",
                        "ft_controller.controller_core", "ft_supervisor.supervisor_core"):
             root = Path(importlib.import_module(module).__file__).parent
             for path in sorted(root.rglob("*")):
