@@ -26,7 +26,7 @@ t0 = time.perf_counter()
 import importlib
 module, cls, params = sys.argv[1], sys.argv[2], sys.argv[3]
 mod = importlib.import_module(module)
-from ft_msgs_py import node_common
+from ft_node_runtime import node_common
 import ft_scenario.scenario as S
 t1 = time.perf_counter()
 loads = []
