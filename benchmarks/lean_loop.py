@@ -26,8 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 from ft_bringup import direct_runner
-from ft_scenario.scenario import load_scenario
 from ft_robot_models.robots import serial_dynamics
+from ft_scenario.scenario import load_scenario
 
 
 def lean_loop(scenario: dict) -> float:

@@ -9,8 +9,8 @@ import pytest
 
 from ft_controller.coupling_control import steering_command
 from ft_controller.gains import gains_from_config
-from ft_scenario.scenario import load_scenario
 from ft_robot_models.robots import build_manipulator, serial_dynamics
+from ft_scenario.scenario import load_scenario
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.serial_plant import SerialPlant
 from ft_supervisor.reposition import Repositioner, steering_segment

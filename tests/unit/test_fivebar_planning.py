@@ -9,9 +9,9 @@ import pytest
 
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
-from ft_scenario.scenario import load_scenario, validate_scenario
 from ft_robot_models.fivebar import FiveBarModel
 from ft_robot_models.robots import fivebar_geometry, initial_joint_positions
+from ft_scenario.scenario import load_scenario, validate_scenario
 from ft_supervisor.fivebar_planning import FiveBarPlannerKinematics
 from ft_supervisor.planner_kinematics import build_planner_kinematics, check_path
 from ft_supervisor.trajectories import s456

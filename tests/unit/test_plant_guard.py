@@ -15,9 +15,9 @@ from ft_bringup.direct_runner import simulate
 from ft_bringup.summary import compute_summary
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
-from ft_scenario.scenario import load_scenario
 from ft_robot_models.fivebar import PAPER_Q0_ACTIVE_DEG, FiveBarModel, paper_fivebar_geometry
 from ft_robot_models.serial_robot import serial_dynamics
+from ft_scenario.scenario import load_scenario
 from ft_sim.actuators import ActuatorBank
 from ft_sim.fivebar_plant import FiveBarPlant
 from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged
