@@ -20,12 +20,10 @@ pytestmark = pytest.mark.skipif(os.environ.get("FT_SWEEPS") != "1", reason="long
 @pytest.mark.parametrize("method", ["latency", "momentum"])
 @pytest.mark.parametrize("name", ["serial_paper_gain1", "parallel_paper"])
 @pytest.mark.parametrize("effectiveness", [round(0.1 * i, 1) for i in range(11)])
-def test_partial_failure_ends_in_success_or_a_reasoned_safe_stop(tmp_path, name, method, effectiveness, request):
-    if (name, method, effectiveness) == ("parallel_paper", "momentum", 0.9):
-        # known, measured 2026-12-16: leg2_phi2 at 0.9 is found only at 6.33 s (a 10 % loss is near the
-        # bound); its stage II then hides leg1_phi2's failure at 6.5 s, found 375 ms later as partial
-        # 0.35, then full: the cycles overlap and the run ends neither recovered nor stopped
-        request.applymarker(pytest.mark.xfail(strict=True, reason="overlapping failure cycles (docs/RESULTS.md)"))
+def test_partial_failure_ends_in_success_or_a_reasoned_safe_stop(tmp_path, name, method, effectiveness):
+    # parallel_paper, momentum, 0.9: leg2_phi2 at 0.9 is found only at 6.5 s (a 10 % loss is near the
+    # bound); leg1_phi2's failure at 6.5 s is then found as partial 0.35, then as full: the first two
+    # cycles are superseded, the last one recovers (summary ``superseded``)
     s = load_scenario(name, [f"detection.method={method}", "faults.0.kind=partial",
                              f"faults.0.effectiveness={effectiveness}"])
     simulate(s, tmp_path / "run.mcap")

@@ -9,6 +9,9 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
   true onset, ``isolation_correct``, ``false_alarm``). ``true_failures``: every true failure and its
   first detection (null if missed); ``false_alarms``: how many detections had no failure behind them
   (``false_alarm_detections`` lists them; the supervisor acted on each as on a real one).
+  A cycle that a later detection restarts before its recovery ends is ``superseded`` (that key is
+  true in its entry, absent otherwise): its recovery_end stays null and the later cycle's recovery
+  covers it.
 - reference path time tau(t): t before the first failure; during a failure's stages I to III the
   failure point's path time (``failure_point``: the robot should be back at A') or the original clock
   (``rejoin``); after its recovery t - offset (the delay the recovery put into the path).
@@ -16,13 +19,15 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 - ``internal_shock_nm``: per joint, the peak |effort(t) - effort_nominal(t)| over stages I and II of
   every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
   faults (None for failed joints; all None without failures).
-- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last recovery (whole run if none).
+- ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last cycle's recovery (whole run
+  if no failure; null if the last cycle never recovered).
 - ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
   lasts the whole path).
 - A measure that has no finite value (e.g. the RMS after a recovery that never happened) is null.
 - ``recovery``: per failure the task, the (stretched) recovery duration and any repositioning;
   the torque limits and the peak commands (``recovery_summary``).
-- ``success``: no safe stop, all values finite, both errors within the scenario's ``success`` bounds.
+- ``success``: no safe stop, all values finite, the last cycle recovered, both errors within the
+  scenario's ``success`` bounds.
 """
 
 from __future__ import annotations
@@ -63,6 +68,11 @@ def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
             f["target_path_time_s"] = float(rec.mode_field("target_path_time_s")[k, 0])
             f["path_time_offset_s"] = float(rec.mode_field("path_time_offset_s")[k, 0])
     return out
+
+
+def superseded(timeline: list[dict[str, Any]]) -> list[bool]:
+    """Per cycle: did a later detection restart it before its recovery ended?"""
+    return [f["recovery_end"] is None and i < len(timeline) - 1 for i, f in enumerate(timeline)]
 
 
 def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.ndarray:
@@ -113,8 +123,8 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     err = np.linalg.norm(rec.ee_pose[:, :2] - ref[:, :2], axis=1)
     t = rec.time_s
     first_fail = timeline[0]["failure"] if timeline else 0.0
-    recovered = [f for f in timeline if f["recovery_end"] is not None]
-    last_rec = recovered[-1]["recovery_end"] if recovered and len(recovered) == len(timeline) else None
+    # every cycle but the last without a recovery end was superseded (restarted by the next detection)
+    last_rec = timeline[-1]["recovery_end"] if timeline else None
     peak = float(np.nanmax(err[t >= first_fail])) if np.any(t >= first_fail) else float("nan")
     after = t >= last_rec if last_rec is not None else (t >= 0 if not timeline else np.zeros_like(t, bool))
     rms = float(np.sqrt(np.nanmean(err[after] ** 2))) if np.any(after) else float("nan")
@@ -137,12 +147,16 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     tol = s["success"]
     finite = bool(np.all(np.isfinite(rec.position)) and np.isfinite(rms) and np.isfinite(final))
     success = (not safe and finite and rec.complete and final <= tol["final_ee_error_m"]
-               and rms <= tol["rms_ee_error_after_recovery_m"] and len(recovered) == len(timeline))
+               and rms <= tol["rms_ee_error_after_recovery_m"] and (not timeline or last_rec is not None))
     first = timeline[0] if timeline else None
     scores = score(s, rec.events)
 
-    def failure_entry(f: dict[str, Any]) -> dict[str, Any]:
+    restarted = superseded(timeline)
+
+    def failure_entry(i: int, f: dict[str, Any]) -> dict[str, Any]:
         entry = {"joint": f["joint"], "kind": f["kind"], **stages(f)}
+        if restarted[i]:
+            entry["superseded"] = True
         if f["kind"] == "partial":
             entry["effectiveness_estimated"] = f["effectiveness_estimated"]
         entry.update(scores["by_detection"].get((f["detected_step"], f["joint"]), {}))
@@ -157,7 +171,7 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         "runner": runner,
         "robot": s["robot"]["kind"],
         "stages": stages(first),
-        "failures": [failure_entry(f) for f in timeline],
+        "failures": [failure_entry(i, f) for i, f in enumerate(timeline)],
         "detection_method": s["detection"]["method"],
         "true_failures": scores["true_failures"],
         "false_alarms": len(scores["false_alarms"]),
