@@ -21,7 +21,7 @@ from ft_msgs_py import convert, foreign
 from ft_msgs_py.cdr_size import padding
 from ft_msgs_py.codes import Stage, Strategy
 from ft_msgs_py.fixed_shape import FixedShapeSerializer
-from ft_msgs_py.layouts import DesiredState, SupervisorOutput, desired_layout
+from ft_msgs_py.layouts import DesiredState, SupervisorOutput, desired_layout, supervisor_layout
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_msgs_py.wire import WireEncoder, decode_joint_state
 
@@ -53,6 +53,49 @@ def test_fast_message_writer_writes_the_librarys_bytes(chunk_size: int, compress
     else:  # the chunks really are compressed (smaller than the same file without compression)
         assert len(ours) < 0.8 * len(_write_file(Writer, np.random.default_rng(3), chunk_size))
     assert ours == theirs
+
+
+def _write_blocks(bulk: bool, chunk_size: int) -> bytes:
+    """Runs of 3-record blocks of one size at rising times, the runs one call each (``bulk``) or
+    block by block, with single messages between the runs."""
+    from ft_bringup.bag.fast_mcap import message_head
+
+    rng = np.random.default_rng(5)
+    out = io.BytesIO()
+    w = FastMessageWriter(out, chunk_size=chunk_size, compression=CompressionType.NONE)
+    w.start(profile="ros2", library="test")
+    schema = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+    channels = [w.register_channel(f"/t{i}", "cdr", schema, {}) for i in range(4)]
+    payloads = [bytes(rng.integers(0, 256, size=s, dtype=np.uint8)) for s in (12, 40, 7)]
+    records, pos, parts = [], 0, []
+    for channel, data in zip(channels, payloads, strict=False):
+        records.append((channel, pos))
+        parts += [message_head(channel, len(data), 0, 0), data]
+        pos += len(parts[-2]) + len(data)
+    template = b"".join(parts)
+    t = 0
+    for run in (1, 7, 300, 2, 1000, 64):
+        times = [t + 1000 * i for i in range(run)]
+        blocks = bytearray(template * run)
+        for i, ti in enumerate(times):  # the log and publish times of every record of block i
+            for _, offset in records:
+                struct.pack_into("<QQ", blocks, i * len(template) + offset + 15, ti, ti)
+        if bulk:
+            w.add_message_blocks(memoryview(blocks), len(template), times, records)
+        else:
+            for i, ti in enumerate(times):
+                w.add_message_block(bytes(blocks[i * len(template):(i + 1) * len(template)]), ti, records)
+        t = times[-1] + 1000
+        w.add_message(channels[3], t, b"between", t)
+    w.finish()
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("chunk_size", [100, 4096, 256 * 1024])
+def test_message_blocks_in_bulk_write_the_bytes_of_one_block_at_a_time(chunk_size: int) -> None:
+    bulk = _write_blocks(True, chunk_size)
+    assert bulk == _write_blocks(False, chunk_size)
+    assert len(bulk) > 1374 * 3 * 22
 
 
 def test_fixed_shape_bytes_equal_rclpys_but_for_the_padding() -> None:
@@ -223,7 +266,8 @@ def test_supervisor_output_and_desired_state_round_trip_their_arrays() -> None:
     assert desired.step == 17 and desired.position[0] != 0.0
 
 
-def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_every_steps: int) -> None:
+def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_every_steps: int,
+                 with_rows: bool = False) -> None:
     from ft_bringup import run_log
     from ft_scenario.scenario import load_scenario
 
@@ -231,7 +275,10 @@ def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_
     rng = np.random.default_rng(17)
     n = 4
     writer = run_log.open_run_log(path, load_scenario("serial_nominal"))
-    sw = run_log.StepWriter(writer, ["phi1", "phi2", "phi3", "phi4"], 1e-3)
+    rows = run_log.StepRows(*(np.zeros((steps, n)) for _ in range(3)), np.zeros((steps, n), dtype=int),
+                            np.zeros((steps, 3)), np.zeros((steps, n)), np.zeros((steps, supervisor_layout(n).size)),
+                            np.zeros((steps + 1, desired_layout(n).size)))
+    sw = run_log.StepWriter(writer, ["phi1", "phi2", "phi3", "phi4"], 1e-3, rows if with_rows else None)
     mode = SupervisorOutput.initial(n, Strategy.FAILURE_POINT)
     try:
         sw.write_initial_desired(DesiredState.from_array(rng.normal(size=desired_layout(n).size), n))
@@ -240,9 +287,16 @@ def _write_steps(path: Path, steps: int, monkeypatch: pytest.MonkeyPatch, check_
             mode.step = k
             mode.weights = rng.uniform(size=n)
             events = [{"step": k, "time_s": k * 1e-3, "event": "TEST"}] if k % 97 == 0 else []
-            sw.write_step(sample, FaultTruth(k, rng.integers(0, 3, size=n)), rng.normal(size=3),
-                          rng.normal(size=n), mode, DesiredState.from_array(rng.normal(size=desired_layout(n).size), n),
-                          events)
+            truth, ee, command = FaultTruth(k, rng.integers(0, 3, size=n)), rng.normal(size=3), rng.normal(size=n)
+            desired = DesiredState.from_array(rng.normal(size=desired_layout(n).size), n)
+            rows.position[k], rows.velocity[k], rows.effort[k] = sample.position, sample.velocity, sample.effort
+            rows.health[k], rows.ee_pose[k], rows.command[k] = truth.health, ee, command
+            rows.mode[k], rows.desired[k + 1] = mode.to_list(), desired.to_list()
+            sw.write_step(sample, truth, ee, command, mode, desired, events)
+            if k % 41 == 0:
+                sw.write_markers(k, b"\x00\x01\x00\x00" + bytes(8))
+        sw.write_event({"step": steps - 1, "time_s": 0.0, "event": "RUN_END"})
+        sw.flush()
     finally:
         writer.close()
 
@@ -257,5 +311,18 @@ def test_step_blocks_write_the_messages_of_the_message_by_message_path(tmp_path:
     _write_steps(tmp_path / "messages.mcap", 1200, monkeypatch, 1)
     blocks = list(read_messages(tmp_path / "blocks.mcap"))
     messages = list(read_messages(tmp_path / "messages.mcap"))
-    assert len(blocks) == 1 + 1200 * 7 + 13
+    assert len(blocks) == 1 + 1200 * 7 + 13 + 30 + 1
     assert blocks == messages
+
+
+def test_step_rows_write_the_messages_of_the_message_by_message_path(tmp_path: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """The block steps filled from the run's rows in batches (``StepWriter(rows=...)``, with a chunk
+    closed inside a batch) against every step message by message: the same messages in the same order."""
+    from ft_bringup.bag import read_messages
+
+    _write_steps(tmp_path / "rows.mcap", 1200, monkeypatch, 500, with_rows=True)
+    _write_steps(tmp_path / "messages.mcap", 1200, monkeypatch, 1)
+    rows = list(read_messages(tmp_path / "rows.mcap"))
+    assert len(rows) == 1 + 1200 * 7 + 13 + 30 + 1
+    assert rows == list(read_messages(tmp_path / "messages.mcap"))

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ft_bringup.run_log import StepWriter, open_run_log
+from ft_bringup.run_log import StepRows, StepWriter, open_run_log
 from ft_bringup.run_record import RunRecord
 from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
@@ -83,13 +83,15 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
     out_v = np.zeros((steps + 1, n))
     out_m = np.zeros((steps + 1, supervisor_layout(n).size))
     out_d = np.zeros((steps + 1, desired_layout(n).size))
+    out_h = np.zeros((steps + 1, n), dtype=int)
     events_all: list[dict[str, Any]] = []
     writer = open_run_log(log_path, scenario) if log_path is not None else None
     if writer is not None and threading.current_thread() is threading.main_thread():
         # Ctrl-C / SIGTERM inside an MCAP write would finalise a half-written chunk: the writer holds the
         # signal until the message is stored, closes the file, then raises KeyboardInterrupt / SystemExit.
         writer.finalize_on_signals()
-    step_writer = StepWriter(writer, names, dt) if writer is not None else None
+    rows = StepRows(out_q, out_v, out_e, out_h, out_x, out_c, out_m, out_d)
+    step_writer = StepWriter(writer, names, dt, rows) if writer is not None else None
     view = build_arm_view(scenario) if writer is not None else None
     # the loop's garbage collections need not rescan what existed before the run (a sweep's or the
     # paper run's earlier results and figures made them up to 15 % slower, measured)
@@ -113,7 +115,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
             desired_next = plan.desired(k + 1, sample, mode_prev)
             ee = sim.ee_pose()
             out_q[k], out_e[k], out_c[k], out_x[k] = sample.position, sample.effort, cmd, ee
-            out_v[k], out_m[k] = sample.velocity, mode.to_list()
+            out_v[k], out_m[k], out_h[k] = sample.velocity, mode.to_list(), truth.health
             if k < steps:
                 out_d[k + 1] = desired_next.to_list()
             events = sim.pop_events() + sup.pop_events()
@@ -145,6 +147,8 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
     finally:
         gc.unfreeze()
         if writer is not None:
+            if not writer.closed:
+                step_writer.flush()
             writer.close()
     return SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason, out_v, out_m, out_d,
                             events_all)

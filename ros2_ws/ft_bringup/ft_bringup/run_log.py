@@ -10,8 +10,10 @@ metadata (custom data ``scenario_yaml``), so that a log alone is enough to rebui
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -104,9 +106,55 @@ class StepBlock:
                 _SCALAR[kind].pack_into(buf, offset, value)
         return buf
 
+    def fill_rows(self, steps: np.ndarray, dt_ns: int, columns: Sequence[np.ndarray]) -> np.ndarray:
+        """The blocks of ``steps`` (m ints) as one (m, block size) uint8 array: ``fill`` of each step at
+        its time step x ``dt_ns``, with ``columns`` one array per slot whose row i is that slot's value
+        at ``steps[i]`` (float64 (m, count) for a sequence, (m,) for a scalar); the same bytes."""
+        if len(columns) != len(self._slots):
+            raise ValueError(f"StepBlock.fill_rows: expected {len(self._slots)} columns, got {len(columns)}")
+        m = steps.shape[0]
+        out = np.empty((m, len(self.template)), dtype=np.uint8)
+        out[:] = np.frombuffer(self.template, dtype=np.uint8)
+        t_ns = (steps.astype(np.int64) * dt_ns).astype("<u8").view(np.uint8).reshape(m, 8)
+        for offset in self._times:
+            out[:, offset:offset + 8] = t_ns
+        digits = steps.astype(np.int64)[:, None] // _POWERS % 10 + ord("0")
+        out[:, self._step_at:self._step_at + foreign.STEP_DIGITS] = digits
+        for (offset, kind, count), column in zip(self._slots, columns, strict=True):
+            if kind == "float64[]":
+                values = np.ascontiguousarray(column, dtype="<f8")
+                if values.shape != (m, count):
+                    raise ValueError(f"StepBlock.fill_rows: expected ({m}, {count}) values, got {values.shape}")
+                out[:, offset:offset + 8 * count] = values.view(np.uint8).reshape(m, 8 * count)
+            else:
+                values = np.ascontiguousarray(column, dtype=_ROW_DTYPE[kind])
+                out[:, offset:offset + values.itemsize] = values.view(np.uint8).reshape(m, values.itemsize)
+        return out
+
 
 _U64 = struct.Struct("<Q")
+_POWERS = 10 ** np.arange(foreign.STEP_DIGITS - 1, -1, -1, dtype=np.int64)
+_ROW_DTYPE = {"int32": "<i4", "uint32": "<u4", "float64": "<f8"}
 _SCALAR = {"int32": struct.Struct("<i"), "uint32": struct.Struct("<I"), "float64": struct.Struct("<d")}
+
+
+@dataclass
+class StepRows:
+    """The run's per-step arrays, row k = step k (``desired``: row k + 1 is the desired state sent in
+    step k): what ``StepWriter`` fills the log's step blocks from when it is given them."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    health: np.ndarray
+    ee_pose: np.ndarray
+    command: np.ndarray
+    mode: np.ndarray
+    desired: np.ndarray
+
+
+#: With ``StepRows``, the block steps go to the file this many at a time (``StepWriter.flush``).
+BATCH_STEPS = 250
 
 
 class StepWriter:
@@ -116,18 +164,30 @@ class StepWriter:
 
     The first step and every ``CHECK_EVERY_STEPS``-th go through ``WireEncoder`` message by message,
     each compared with rclpy's serialization; the others as one ``StepBlock`` (the same bytes, a
-    quarter of the time)."""
+    quarter of the time). Given the run's ``rows`` (filled before each ``write_step``), the block
+    steps are not encoded one by one: they wait, with the messages written after them, and go out
+    ``BATCH_STEPS`` at a time, filled from the rows by ``StepBlock.fill_rows`` (the same messages in
+    the same order; ``flush`` before closing the file)."""
 
-    def __init__(self, writer: BagWriter, joint_names: list[str], dt_s: float) -> None:
+    def __init__(self, writer: BagWriter, joint_names: list[str], dt_s: float, rows: StepRows | None = None) -> None:
         self.writer = writer
         self.joint_names = joint_names
         self.dt_s = dt_s
         self.dt_ns = int(round(dt_s * 1e9))
         self.wire = WireEncoder(joint_names, dt_s)
         self.block: StepBlock | None = None
+        self.rows = rows
+        self._pending: list[int] = []  # block steps not yet written, in order
+        self._after: dict[int, list[tuple[str, bytes, int]]] = {}  # messages written after a pending step
+
+    def _write(self, topic: str, data: bytes, t_ns: int) -> None:
+        if self._pending:
+            self._after.setdefault(self._pending[-1], []).append((topic, data, t_ns))
+        else:
+            self.writer.write(topic, data, t_ns, t_ns)
 
     def _w(self, topic: str, msg: Any, t_ns: int) -> None:
-        self.writer.write(topic, serialize(msg), t_ns, t_ns)
+        self._write(topic, serialize(msg), t_ns)
 
     def write_step(
         self,
@@ -142,13 +202,18 @@ class StepWriter:
     ) -> None:
         t_ns = sample.step * self.dt_ns
         if self.block is not None and sample.step % CHECK_EVERY_STEPS:
-            sec, nsec = divmod(t_ns, 1_000_000_000)
-            block = self.block
-            values = (sec, nsec, sec, nsec, sample.position, sample.velocity, sample.effort,
-                      convert.truth_data(truth), sec, nsec, *convert.ee_pose_values(ee_pose), command,
-                      mode.to_array(), desired_next.to_array())
-            self.writer.write_records(block.fill(t_ns, values, sample.step), t_ns, block.records)
+            if self.rows is not None and sample.step + 1 < self.rows.desired.shape[0]:
+                self._pending.append(sample.step)
+            else:  # no rows, or the last step (whose desired state the rows do not hold)
+                self.flush()
+                sec, nsec = divmod(t_ns, 1_000_000_000)
+                block = self.block
+                values = (sec, nsec, sec, nsec, sample.position, sample.velocity, sample.effort,
+                          convert.truth_data(truth), sec, nsec, *convert.ee_pose_values(ee_pose), command,
+                          mode.to_array(), desired_next.to_array())
+                self.writer.write_records(block.fill(t_ns, values, sample.step), t_ns, block.records)
         else:
+            self.flush()
             wire, write = self.wire, self.writer.write
             wire.check_next()
             write(T.CLOCK, wire.clock(t_ns), t_ns, t_ns)
@@ -164,11 +229,44 @@ class StepWriter:
             self._w(T.EVENTS, convert.event_msg(event), t_ns)
         if diagnostics is not None:
             self._w(T.DIAGNOSTICS, diagnostics, t_ns)
+        if len(self._pending) >= BATCH_STEPS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the waiting block steps (from the rows) and the messages after each, in order."""
+        if not self._pending:
+            return
+        steps, after = np.array(self._pending, dtype=np.int64), self._after
+        self._pending, self._after = [], {}
+        r, block = self.rows, self.block
+        assert r is not None and block is not None
+        rows = steps if steps[-1] - steps[0] + 1 != steps.shape[0] else slice(int(steps[0]), int(steps[-1]) + 1)
+        t_ns = steps * self.dt_ns
+        sec, nsec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
+        truth = np.empty((steps.shape[0], r.health.shape[1] + 1))
+        truth[:, 0] = steps
+        truth[:, 1:] = r.health[rows]
+        ee = r.ee_pose[rows]
+        half = [phi / 2.0 for phi in ee[:, 2].tolist()]  # as convert.ee_pose_values: math.sin, math.cos
+        columns = (sec, nsec, sec, nsec, r.position[rows], r.velocity[rows], r.effort[rows], truth, sec, nsec,
+                   ee[:, 0], ee[:, 1], np.array([math.sin(h) for h in half]), np.array([math.cos(h) for h in half]),
+                   r.command[rows], r.mode[rows], r.desired[steps + 1])
+        data = memoryview(block.fill_rows(steps, self.dt_ns, columns)).cast("B")
+        size, times = len(block.template), t_ns.tolist()
+        start = 0
+        for i, k in enumerate(steps.tolist()):
+            later = after.get(k)
+            if later is None:
+                continue
+            self.writer.write_blocks(data[start * size:(i + 1) * size], size, times[start:i + 1], block.records)
+            for topic, payload, t in later:
+                self.writer.write(topic, payload, t, t)
+            start = i + 1
+        self.writer.write_blocks(data[start * size:], size, times[start:], block.records)
 
     def write_markers(self, step: int, data: bytes) -> None:
         """The arm's MarkerArray of ``step`` (CDR bytes, ``ft_sim.arm_view.step_markers``)."""
-        t_ns = step * self.dt_ns
-        self.writer.write(T.ARM_MARKERS, data, t_ns, t_ns)
+        self._write(T.ARM_MARKERS, data, step * self.dt_ns)
 
     def write_residuals(self, row: np.ndarray) -> None:
         """``/ft/residuals`` of the step in ``row[0]`` (``ft_msgs_py.residuals``), as the supervisor
@@ -184,4 +282,4 @@ class StepWriter:
 
     def write_initial_desired(self, desired0: DesiredState) -> None:
         """The planner's desired state of step 0 (sent before step 0, logged at t = 0)."""
-        self.writer.write(T.DESIRED_STATE, self.wire.desired(desired0), 0, 0)
+        self._write(T.DESIRED_STATE, self.wire.desired(desired0), 0)

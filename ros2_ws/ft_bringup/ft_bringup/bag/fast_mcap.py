@@ -98,3 +98,43 @@ class FastMessageWriter(Writer):
         buffer.write(block)
         if start + len(block) > self._Writer__chunk_size:
             self._Writer__finalize_chunk()
+
+    def add_message_blocks(self, blocks: memoryview, size: int, log_times: Sequence[int],
+                           records: Sequence[tuple[int, int]]) -> None:
+        """``add_message_block`` of ``len(log_times)`` blocks of ``size`` bytes each, back to back in
+        ``blocks``, block i at ``log_times[i]``, every block with the same ``records``: the same
+        bytes, statistics, message indices and chunks, with the bookkeeping done once per run of
+        blocks that share a chunk."""
+        count = len(log_times)
+        if len(blocks) != count * size:
+            raise ValueError(f"add_message_blocks: {len(blocks)} bytes for {count} blocks of {size}")
+        stats = self._Writer__statistics
+        counts = stats.channel_message_counts
+        chunk_size = self._Writer__chunk_size
+        i = 0
+        while i < count:
+            chunk = self._Writer__chunk_builder
+            if not chunk:
+                raise RuntimeError("add_message_blocks: needs a chunked writer")
+            buffer = chunk.record_writer._buffer
+            start = buffer.tell()
+            # the blocks up to the first one that ends past the chunk size, which closes the chunk
+            run = min(count - i, max(1, (chunk_size - start) // size + 1))
+            times = log_times[i:i + run]
+            first, last = min(times), max(times)
+            for owner, empty in ((stats, stats.message_count == 0), (chunk, chunk.num_messages == 0)):
+                _extend_time_range(owner, empty, first)
+                _extend_time_range(owner, False, last)
+            indices = chunk.message_indices
+            for channel_id, offset in records:
+                counts[channel_id] += run
+                index = indices.get(channel_id)
+                if index is None:
+                    index = indices[channel_id] = BulkMessageIndex(channel_id=channel_id, records=[])
+                index.records.extend(zip(times, range(start + offset, start + offset + run * size, size), strict=True))
+            stats.message_count += run * len(records)
+            chunk.num_messages += run * len(records)
+            buffer.write(blocks[i * size:(i + run) * size])
+            if start + run * size > chunk_size:
+                self._Writer__finalize_chunk()
+            i += run

@@ -27,6 +27,7 @@ import json
 import os
 import signal
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -319,6 +320,27 @@ class BagWriter:
         finally:
             self._busy = False
         self._after_write(len(records))
+
+    def write_blocks(self, blocks: memoryview, size: int, log_times_ns: Sequence[int],
+                     records: list[tuple[int, int]]) -> None:
+        """``write_records`` of several blocks of ``size`` bytes, back to back in ``blocks``, block i
+        at ``log_times_ns[i]`` (ascending), each with the same ``records``
+        (``FastMessageWriter.add_message_blocks``; ``run_log.StepWriter``'s batches)."""
+        self._check_open()
+        if not log_times_ns:
+            return
+        if min(log_times_ns) < 0:
+            raise ValueError(f'write_blocks: log times must be >= 0, got {min(log_times_ns)!r}')
+        self._busy = True
+        try:
+            self._writer.add_message_blocks(blocks, size, log_times_ns, records)
+            for channel_id, _ in records:
+                self._counts[channel_id] += len(log_times_ns)
+            self._extend_range(min(log_times_ns))
+            self._extend_range(max(log_times_ns))
+        finally:
+            self._busy = False
+        self._after_write(len(records) * len(log_times_ns))
 
     def write_many(self, messages: list[tuple[int, bytes]], log_time_ns: int) -> None:
         """Append serialized messages, (channel id, CDR bytes) each, all at ``log_time_ns`` (= publish
