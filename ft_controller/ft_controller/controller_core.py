@@ -62,19 +62,19 @@ class ControllerCore:
         self.saturated_steps = 0
         self._signature: tuple | None = None
         self.integral_resets: list[int] = []
-        # per controlled set and gains object: the controlled indices and the gains on them
-        self._sliced_for: tuple[int, ...] | None = None
-        self._sliced_gains: Gains | None = None
-        self._sliced: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        # per mode (failed, active, weights) and gains object: what compute derives from them (_plan)
+        self._plan_key: tuple | None = None
+        self._plan: _ModePlan | None = None
 
-    def _on_controlled(self, controlled: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(idx, kv[idx], kp[idx], ki[idx]) for the controlled joints, rebuilt when the set or gains change."""
-        g = self.gains
-        if self._sliced is None or self._sliced_for != controlled or self._sliced_gains is not g:
-            idx = np.array(controlled, dtype=int)
-            self._sliced = (idx, g.kv[idx], g.kp[idx], g.ki[idx])
-            self._sliced_for, self._sliced_gains = controlled, g
-        return self._sliced
+    def _plan_for(self, mode: SupervisorOutput) -> _ModePlan:
+        """The mode's controlled set, failed joints, gains on the controlled set and distribution
+        weights, rebuilt only when the mode's masks, weights or the gains object change."""
+        key = (mode.failed.tobytes(), mode.active.tobytes(), mode.weights.tobytes())
+        plan = self._plan
+        if key != self._plan_key or plan.gains is not self.gains or plan.torque_limits is not self.torque_limits:
+            self._plan = _ModePlan(mode, self.gains, self.n, self.locks_failed_joints, self.torque_limits)
+            self._plan_key = key
+        return self._plan
 
     def compute(self, sample: JointSample, desired: DesiredState, mode: SupervisorOutput) -> np.ndarray:
         """Torque command [N m] for all n joints (0 for failed actuators)."""
@@ -85,32 +85,43 @@ class ControllerCore:
             desired = replace(desired, position=q.copy(), velocity=qd.copy(), acceleration=np.zeros(self.n))
         if mode.stage == Stage.REPOSITION and self.locks_failed_joints:
             return self._steer(sample, desired, mode)
-        failed = mode.failed.nonzero()[0]
-        locked = {int(j): float(q[j]) for j in failed} if self.locks_failed_joints else {}
-        controlled = tuple(mode.active.nonzero()[0].tolist())
-        signature = (controlled, tuple(sorted(locked)), int(mode.stage))
+        plan = self._plan_for(mode)
+        failed, controlled = plan.failed, plan.controlled
+        locked = {j: float(q[j]) for j in plan.failed_list} if self.locks_failed_joints else {}
+        signature = (controlled, plan.locked_joints, int(mode.stage))
         if signature != self._signature:
             if self.reset_integral_on_switch and self._signature is not None:
                 self.integral[:] = 0.0
                 self.integral_resets.append(sample.step)
             self._signature = signature
-        idx, kv, kp, ki = self._on_controlled(controlled)
-        e = desired.position[idx] - q[idx]
-        e_dot = desired.velocity[idx] - qd[idx]
-        self.integral[idx] += e * self.dt_s
-        accel = desired.acceleration[idx] + kv * e_dot + kp * e + ki * self.integral[idx]
+        idx, kv, kp, ki = plan.idx, plan.kv, plan.kp, plan.ki
+        if idx is None:  # every joint controlled: the same numbers without the gathers
+            e = desired.position - q
+            e_dot = desired.velocity - qd
+            self.integral += e * self.dt_s
+            accel = desired.acceleration + kv * e_dot + kp * e + ki * self.integral
+        else:
+            e = desired.position[idx] - q[idx]
+            e_dot = desired.velocity[idx] - qd[idx]
+            self.integral[idx] += e * self.dt_s
+            accel = desired.acceleration[idx] + kv * e_dot + kp * e + ki * self.integral[idx]
         m_c, h_c = self.model.controlled_dynamics(q, qd, controlled, locked)
         if self.torque_limits is not None and self.locks_failed_joints:
-            tau_c, scale = limited_computed_torque(m_c, accel, h_c, self.torque_limits[idx])
+            tau_c, scale = limited_computed_torque(m_c, accel, h_c, plan.limits)
             if scale < 1.0:
-                self.integral[idx] -= e * self.dt_s
+                if idx is None:
+                    self.integral -= e * self.dt_s
+                else:
+                    self.integral[idx] -= e * self.dt_s
                 self.saturated_steps += 1
         else:
             tau_c = m_c @ accel + h_c
         # weights = each actuator's estimated effectiveness; partial failures compensated
-        tau = self.model.distribute(tau_c, q, controlled, distribution_weights(mode.weights), **self._distribute_kw)
-        tau = compensate(tau, mode.weights, self.torque_limits)
-        tau[failed] = 0.0
+        tau = self.model.distribute(tau_c, q, controlled, plan.distribution, **self._distribute_kw)
+        if not plan.healthy_weights:
+            tau = compensate(tau, mode.weights, self.torque_limits)
+        if plan.failed_list:
+            tau[failed] = 0.0
         if self.torque_limits is not None and not self.locks_failed_joints:
             np.clip(tau, -self.torque_limits, self.torque_limits, out=tau)
         return tau
@@ -128,6 +139,27 @@ class ControllerCore:
                                self.gains.kv, self.gains.kp, self.torque_limits)
         tau[mode.failed] = 0.0
         return tau
+
+
+class _ModePlan:
+    """What ``ControllerCore.compute`` derives from a mode's masks and weights and the gains: the
+    failed joints, the controlled tuple, its indices (None when every joint is controlled), the gains
+    and torque limits on it, the distribution weights and whether every actuator is at full strength."""
+
+    def __init__(self, mode: SupervisorOutput, gains: Gains, n: int, locks_failed_joints: bool,
+                 torque_limits: np.ndarray | None) -> None:
+        self.failed = mode.failed.nonzero()[0]
+        self.failed_list = self.failed.tolist()
+        self.controlled = tuple(mode.active.nonzero()[0].tolist())
+        self.locked_joints = tuple(sorted(self.failed_list)) if locks_failed_joints else ()
+        all_joints = self.controlled == tuple(range(n))
+        idx = np.array(self.controlled, dtype=int)
+        self.idx = None if all_joints else idx
+        self.kv, self.kp, self.ki = gains.kv[idx], gains.kp[idx], gains.ki[idx]
+        self.gains, self.torque_limits = gains, torque_limits
+        self.limits = None if torque_limits is None else torque_limits[idx]
+        self.distribution = distribution_weights(mode.weights.copy())
+        self.healthy_weights = bool((mode.weights == 1.0).all())
 
 
 def build_controller_core(scenario: Mapping[str, Any]) -> ControllerCore:

@@ -43,6 +43,13 @@ class PlantDiverged(FloatingPointError):
         self.detail = detail
 
 
+def all_finite(values: np.ndarray) -> bool:
+    """Whether every entry of the float array is finite (``np.isfinite(values).all()``): a sum of
+    finite numbers is finite unless it overflows, a NaN or an infinity makes it NaN or infinite; only
+    then are the entries checked one by one."""
+    return math.isfinite(sum(values.tolist())) or bool(np.isfinite(values).all())
+
+
 def check_new_state(q: np.ndarray | Sequence[float], qd: np.ndarray | Sequence[float], step: int,
                     joint_names: Sequence[str], max_speed_rad_s: float,
                     index: np.ndarray | None = None) -> None:

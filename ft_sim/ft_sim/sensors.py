@@ -46,12 +46,15 @@ class Sensor:
     def __init__(self, model: SensorModel) -> None:
         self.model = model
         self._rng = np.random.default_rng(model.seed)
+        self._exact = model.exact
 
     def measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured (q [rad], qd [rad/s]); new arrays, exact copies when the model is exact."""
-        m = self.model
         q_m = np.array(q, dtype=float)
         qd_m = np.array(qd, dtype=float)
+        if self._exact:
+            return q_m, qd_m
+        m = self.model
         if m.position_noise_std_rad > 0.0:
             q_m += self._rng.normal(0.0, m.position_noise_std_rad, q_m.shape)
         if m.velocity_noise_std_rad_s > 0.0:

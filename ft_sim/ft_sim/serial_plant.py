@@ -36,7 +36,7 @@ from ft_sim.actuators import ActuatorBank
 from ft_sim.brake import BrakeModel
 from ft_sim.integrators import RK4_WEIGHTS, rk4_second_order
 from ft_sim.joint_vectors import check_plant_timing, joint_vector
-from ft_sim.plant_guard import check_new_state
+from ft_sim.plant_guard import all_finite, check_new_state
 
 _HEALTHY = int(ActuatorHealth.HEALTHY)
 _LOCKED = int(ActuatorHealth.LOCKED)
@@ -95,7 +95,8 @@ class SerialPlant:
     def health(self) -> np.ndarray:
         """ActuatorHealth per joint at the current step, LOCKED for locked joints (int array)."""
         h = self.actuators.health(self.step_index)
-        h[self.locked] = _LOCKED
+        if any(self.locked.tolist()):
+            h[self.locked] = _LOCKED
         return h
 
     def tip_pose(self) -> np.ndarray:
@@ -111,6 +112,9 @@ class SerialPlant:
         """Select the full or the (cached) reduced model for the current locked set."""
         self._free = np.flatnonzero(~self.locked)
         self._all_free = self._free.size == self.n
+        # friction on the free joints (fixed per locked set): which terms the integration needs
+        self._has_visc = bool(self.viscous_friction[self._free].any())
+        self._has_coul = bool(self.coulomb_friction[self._free].any())
         if self._all_free:
             active = self.dynamics
         else:
@@ -164,7 +168,7 @@ class SerialPlant:
         tau = np.asarray(tau_cmd, dtype=float)
         if tau.shape != (n,):
             raise ValueError(f"tau_cmd must have shape ({n},), got {tau.shape}")
-        if not np.isfinite(tau).all():
+        if not all_finite(tau):
             raise ValueError(f"tau_cmd must be finite, got {tau}")
         bcmd = np.asarray(brake_cmd, dtype=bool)
         if bcmd.shape != (n,):
@@ -174,7 +178,7 @@ class SerialPlant:
             self.events.append((k, "fault_onset", j))
         applied = self.actuators.deliver(tau, k)
         any_brake = False
-        if bcmd.any():
+        if any(bcmd.tolist()):
             braked = bcmd & (self.actuators.health(k) != _HEALTHY) & ~self.locked
             for j in np.flatnonzero(braked & ~self.braked):
                 self.events.append((k, "brake_engaged", int(j)))
@@ -209,8 +213,7 @@ class SerialPlant:
             f = self._free
             q, qd, tau = self.q[f], self.qd[f], applied[f]
             visc, coul, bmask = self.viscous_friction[f], self.coulomb_friction[f], braked[f]
-        has_visc = bool(visc.any())
-        has_coul = bool(coul.any())
+        has_visc, has_coul = self._has_visc, self._has_coul
         h = self.dt_s / self.substeps
         if not (has_visc or has_coul or any_brake):
 

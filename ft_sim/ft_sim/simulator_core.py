@@ -27,7 +27,7 @@ from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_robot_models.robots import initial_joint_positions
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.brake import BrakeModel
-from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged
+from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged, all_finite
 from ft_sim.sensors import SensorModel
 
 
@@ -89,7 +89,7 @@ class SimulatorCore:
     def step(self, tau_cmd: np.ndarray, mode: SupervisorOutput) -> None:
         """Integrate [t_k, t_{k+1}) with command k under mode k-1."""
         tau = np.asarray(tau_cmd, dtype=float)
-        if not self.safe_stopped and (tau.shape != (self.n,) or not np.all(np.isfinite(tau))):
+        if not self.safe_stopped and (tau.shape != (self.n,) or not all_finite(tau)):
             self._events.append(self._event_dict(self.step_index, Event.INVALID_COMMAND.name,
                                                  command=[repr(float(x)) for x in np.ravel(tau)[: self.n]]))
             self.safe_stop(f"invalid torque command at step {self.step_index}: {np.ravel(tau).tolist()}")
@@ -98,11 +98,11 @@ class SimulatorCore:
         if self.safe_stopped:
             self.step_index += 1
             return
-        released = self.plant.locked & ~mode.brake & ~mode.lock
-        if released.any():  # repositioning: the supervisor released the brake of a locked joint
-            for j in np.flatnonzero(released):
+        if any(self.plant.locked.tolist()):
+            released = self.plant.locked & ~mode.brake & ~mode.lock
+            for j in np.flatnonzero(released):  # repositioning: the supervisor released a locked joint's brake
                 self.plant.release(int(j))
-        for j in np.flatnonzero(mode.lock & ~self.plant.locked):
+        for j in np.flatnonzero(mode.lock & ~self.plant.locked) if any(mode.lock.tolist()) else ():
             speed = float(abs(self.plant.qd[j]))
             self.plant.force_lock(int(j))
             if speed > 0.0:
