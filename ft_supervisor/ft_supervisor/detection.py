@@ -38,6 +38,10 @@ class FailureDetector(Protocol):
     def update(self, sample: JointSample, truth: FaultTruth | None, tau_prev: np.ndarray) -> list[Detection]: ...
 
 
+_HEALTHY, _PARTIAL = int(ActuatorHealth.HEALTHY), int(ActuatorHealth.PARTIAL)
+_FULL = (int(ActuatorHealth.FAILED), int(ActuatorHealth.LOCKED))
+
+
 class LatencyDetector:
     """The paper's assumption: a failure is reported ``latency_steps`` after it happens (default 200 ms).
 
@@ -60,14 +64,16 @@ class LatencyDetector:
     def update(self, sample: JointSample, truth: FaultTruth | None, tau_prev: np.ndarray) -> list[Detection]:
         if truth is None:
             raise ValueError("LatencyDetector reads the fault truth: it was not given one")
-        for j in range(self.n):
-            if j in self._onset:
-                continue
-            h = int(truth.health[j])
-            if h in (ActuatorHealth.FAILED, ActuatorHealth.LOCKED):
-                self._onset[j] = (truth.step, "full")
-            elif h == ActuatorHealth.PARTIAL:
-                self._onset[j] = (truth.step, "partial")
+        if len(self._onset) < self.n:
+            for j, h in enumerate(truth.health.tolist()):
+                if j in self._onset or h == _HEALTHY:
+                    continue
+                if h in _FULL:
+                    self._onset[j] = (truth.step, "full")
+                elif h == _PARTIAL:
+                    self._onset[j] = (truth.step, "partial")
+        if len(self._reported) == len(self._onset):
+            return []  # nothing known and not yet reported
         out = []
         for j, (k_f, kind) in sorted(self._onset.items()):
             if j not in self._reported and sample.step >= k_f + self.latency_steps:

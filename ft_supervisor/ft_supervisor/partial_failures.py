@@ -29,13 +29,14 @@ class PartialFailurePolicy:
         self.limits = np.full(n, math.inf) if torque_limits_nm is None else np.asarray(torque_limits_nm, float)
         self.saturation_steps = int(saturation_steps)
         self._saturated = np.zeros(n, dtype=int)
+        self._limited = bool(np.isfinite(self.limits).any())
 
     def compensable(self, effectiveness: float) -> bool:
         return effectiveness >= self.min_effectiveness
 
     def escalations(self, mode: SupervisorOutput, tau_prev: np.ndarray, step: int) -> list[Detection]:
         """Full-failure detections of compensated joints whose command has stayed at the limit."""
-        if not np.isfinite(self.limits).any():
+        if not self._limited:
             return []  # no torque limit: the compensation never saturates
         compensated = (mode.weights > 0.0) & (mode.weights < 1.0) & ~mode.failed
         at_limit = compensated & (np.abs(np.asarray(tau_prev, float)) >= self.limits * (1.0 - 1e-9))

@@ -81,8 +81,6 @@ class PlannerCore:
     def desired(self, step: int, sample: JointSample, mode: SupervisorOutput) -> DesiredState:
         t = step * self.dt_s
         controlled = mode.active.copy()
-        idx = controlled.nonzero()[0].tolist()
-        locked = self.kin.locked_angles(mode, sample.position)
         zeros = np.zeros(self.n)
         if mode.safe_stop:
             q = sample.position.copy()
@@ -92,6 +90,8 @@ class PlannerCore:
             q, qd, qdd = self.kin.nominal(tau)
             self._last = q
             return self._out(step, q, qd, qdd, controlled, tau)
+        idx = controlled.nonzero()[0].tolist()
+        locked = self.kin.locked_angles(mode, sample.position)
         k_d, k_e, k_r = mode.detected_step, mode.emergency_end_step, mode.recovery_end_step
         if self.recovery is not None and mode.failed.any():  # (partial failures only: below)
             return self._serial_after_detection(step, sample, mode, controlled, locked)

@@ -99,7 +99,7 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def _summary_columns(row: dict) -> dict:
-    skip = {"index", "point", "status", "error", "point_s", "wall_time_s", "robot.base_separation_m",
+    skip = {"index", "point", "status", "error", "point_s", "point_cpu_s", "wall_time_s", "robot.base_separation_m",
             "faults.0.joint"}
     return {k: v for k, v in row.items() if k not in skip}
 
@@ -219,3 +219,20 @@ def test_results_with_mixed_value_types_are_saved(tmp_path: Path) -> None:
     write_results(rows, tmp_path / "r.parquet")
     assert read_results(tmp_path / "r.parquet") == [{"index": 0, "x": 1.0, "y": "2", "z": None},
                                                     {"index": 1, "x": 0.5, "y": "a", "z": None}]
+
+
+def test_cpu_rate_is_the_runs_an_hour_of_the_worker_cores_at_the_mean_cpu_per_run() -> None:
+    from ft_bringup.campaign import cpu_rate
+
+    rows = [{"point_cpu_s": 0.5}, {"point_cpu_s": 1.0}, {"point_cpu_s": None}, {}]
+    out = cpu_rate(rows, 2)
+    assert out["cpu_runs_per_hour"] == pytest.approx(3600.0 * 2 / 0.75)
+    assert out["cpu"].startswith("0.750 s of worker CPU per run (mean of 2): 9,600 runs/hour on 2")
+    assert cpu_rate([{"point_cpu_s": None}], 2) == {}
+
+
+def test_the_campaign_report_gives_the_cpu_per_run(small: tuple[Path, Path]) -> None:
+    _, out = small
+    rows = read_results(out / "results.parquet")
+    assert all(r["point_cpu_s"] > 0.0 for r in rows if r["status"] == "ok")
+    assert "- cpu: " in (out / "campaign.md").read_text()

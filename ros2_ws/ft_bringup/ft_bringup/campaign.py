@@ -157,7 +157,7 @@ def _row(point: Point, campaign: Campaign, result: dict[str, Any]) -> dict[str, 
 def _lost_row(point: Point, exc: BaseException) -> dict[str, Any]:
     """A point whose task itself failed (its worker died): recorded, not fatal."""
     return {"point": point.point_id, "status": "error", "error": f"task failed: {type(exc).__name__}: {exc}",
-            "point_s": None}
+            "point_s": None, "point_cpu_s": None}
 
 
 def execute(campaign: Campaign, out: Path, todo: Sequence[Point], rows: list[dict[str, Any]], *,
@@ -225,7 +225,20 @@ def execute(campaign: Campaign, out: Path, todo: Sequence[Point], rows: list[dic
     done = progress.done
     rate = 3600.0 * done / elapsed if elapsed > 0 else 0.0
     return {"throughput": f"{done} runs in {elapsed:.1f} s on {threads} worker threads: {rate:,.0f} runs/hour",
-            "memory": memory.text(), "runs_per_hour": rate, "elapsed_s": elapsed}
+            "memory": memory.text(), "runs_per_hour": rate, "elapsed_s": elapsed,
+            **cpu_rate(rows[-done:] if done else [], threads)}
+
+
+def cpu_rate(rows: Sequence[dict[str, Any]], threads: int) -> dict[str, Any]:
+    """The worker CPU time per run (``point_cpu_s``) and the runs/hour ``threads`` cores would do at
+    that cost with nothing else running (the wall-time throughput falls with the machine's other load)."""
+    cpu = [r["point_cpu_s"] for r in rows if isinstance(r.get("point_cpu_s"), int | float)]
+    if not cpu:
+        return {}
+    mean = sum(cpu) / len(cpu)
+    rate = 3600.0 * threads / mean if mean > 0 else 0.0
+    return {"cpu": f"{mean:.3f} s of worker CPU per run (mean of {len(cpu)}): {rate:,.0f} runs/hour on "
+                   f"{threads} unshared cores", "cpu_runs_per_hour": rate}
 
 
 def _terminate(_signo: int, _frame: Any) -> None:
@@ -284,4 +297,6 @@ def run_campaign(args: argparse.Namespace) -> int:
     if "throughput" in meta:
         print(f"throughput: {meta['throughput']} ({meta['load']}; other load on the machine slows it)")
         print(f"memory: {meta['memory']}")
+        if "cpu" in meta:
+            print(f"cpu: {meta['cpu']}")
     return 0

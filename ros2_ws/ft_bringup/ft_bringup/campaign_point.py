@@ -4,7 +4,9 @@ one flat result row. Whatever goes wrong becomes the row's status and error, nev
 Row columns: ``point`` (the point's id), ``status`` (``ok``; ``non_finite``: the run produced a
 non-finite state or torque; ``error``: the run raised), ``error`` (text, None if ok), every
 summary.json measure flattened to dotted names (``stages.failure``, ``internal_shock_nm.phi1``; lists
-such as ``failures`` as JSON text) and ``point_s``, the worker's wall time for the point [s]. The
+such as ``failures`` as JSON text), ``point_s``, the worker's wall time for the point [s], and
+``point_cpu_s``, the CPU time of the worker's process over the point [s] (what the point costs
+whatever else the machine runs). The
 summary equals that of ``ft run`` of the same scenario (``test_campaign``).
 """
 
@@ -54,7 +56,7 @@ def run_point(scenario: Mapping[str, Any], point: str, log_dir: str | None = Non
     from ft_bringup.direct_runner import simulate  # noqa: PLC0415
     from ft_bringup.summary import compute_summary  # noqa: PLC0415
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     row: dict[str, Any] = {"point": point, "status": STATUS_OK, "error": None}
     try:
         out = Path(log_dir) if log_dir is not None else None
@@ -79,4 +81,5 @@ def run_point(scenario: Mapping[str, Any], point: str, log_dir: str | None = Non
         row["status"] = STATUS_ERROR
         row["error"] = f"{type(exc).__name__}: {exc} (at {Path(frame.filename).name}:{frame.lineno})"
     row["point_s"] = round(time.perf_counter() - t0, 4)
+    row["point_cpu_s"] = round(time.process_time() - cpu0, 4)
     return row

@@ -257,7 +257,7 @@ def markdown(campaign: Any, rows: Sequence[dict[str, Any]], meta: dict[str, Any]
               f"- points: {len(campaign.points)} in the spec, {len(rows)} rows in `{RESULTS}`",
               "- status: " + ", ".join(f"{k} {v}" for k, v in sorted(status.items())),
               f"- recovered (status ok and success): {_rate(rows)}"]
-    for key in ("throughput", "memory", "load"):
+    for key in ("throughput", "cpu", "memory", "load"):
         if meta.get(key):
             lines.append(f"- {key}: {meta[key]}")
     lines += ["", "## Success by axis value", ""]
