@@ -3,12 +3,12 @@
 The direct runner logs seven messages a step whose shape never changes within a run (the joint names,
 the labelled layouts, the frame ids and every sequence length are fixed). ``FixedShapeSerializer``
 takes such a message as a template and the list of its numeric fields (``slots``). It serializes the
-template with rclpy (``serialize``: exact CDR length) with a distinct sentinel value in every slot
+template with rclpy (``cdr.serialize``: exact CDR length) with a distinct sentinel value in every slot
 and finds each slot's byte offset in rclpy's output, so that offsets, alignment padding and the
 encapsulation header all come from rclpy. ``serialize(values)`` then copies the template bytes and
 writes the little-endian values into their slots: the same bytes as ``serialize`` of the filled
 message (``check`` compares the two; the run log does so on a sample of its messages), except for the
-alignment padding, which rclpy leaves uninitialized and which is zero here (``cdr_size.padding``).
+alignment padding, which rclpy leaves uninitialized and which is zero here (``cdr.padding``).
 
 Slot kinds: ``int32`` and ``uint32`` (one integer), ``float64`` (one double), ``float64[]`` (a double
 sequence or array whose length is fixed by the template). A path names a field with dots
@@ -23,9 +23,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from rclpy.serialization import serialize_message
 
-from ft_msgs_py.cdr_size import exact_length, padding
+from ft_msgs_py.cdr import padding, serialize
 
 _FORMATS = {"int32": "<i", "uint32": "<I", "float64": "<d"}
 
@@ -182,13 +181,6 @@ class FixedShapeSerializer:
                          min(len(reference), len(data)))
             raise RuntimeError(f"{self._msg_type.__name__}: fixed-shape bytes differ from rclpy's at byte {first} "
                                f"(lengths {len(data)} and {len(reference)})")
-
-
-def serialize(msg: Any) -> bytes:
-    """rclpy's serialization of ``msg`` cut to the exact CDR length (rclpy's buffer may be longer)."""
-    data = serialize_message(msg)
-    n = exact_length(msg)
-    return data[:n] if n < len(data) else data
 
 
 def _zero_padding(data: bytes, gaps: Sequence[tuple[int, int]]) -> bytes:

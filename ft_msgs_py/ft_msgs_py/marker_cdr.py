@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ft_msgs_py.cdr import ENCAPSULATION, TIME, U32, pad, string
+
 # visualization_msgs/msg/Marker constants
 ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS, TEXT_VIEW_FACING = range(10)
 ADD, DELETE, DELETEALL = 0, 2, 3
-ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little endian
 
 
 @dataclass(frozen=True)
@@ -41,26 +42,12 @@ class MarkerSpec:
     text: str = ""
 
 
-_U32 = struct.Struct("<I")
-_STAMP = struct.Struct("<iI")
 _I3 = struct.Struct("<iii")
 # pose position xyz, orientation xyzw, scale xyz; color rgba; lifetime sec, nanosec; frame_locked
 _BODY = struct.Struct("<10d4fiI?")
-_PAD = tuple(bytes(n) for n in range(8))
 
 
-def cdr_string(text: str) -> bytes:
-    """A CDR string from a 4-aligned offset: length (with the NUL), UTF-8 bytes, NUL."""
-    data = text.encode("utf-8")
-    return _U32.pack(len(data) + 1) + data + b"\x00"
-
-
-_name_string = functools.lru_cache(maxsize=256)(cdr_string)  # frame ids and namespaces repeat
-
-
-def _pad(buf: bytearray, n: int) -> None:
-    """Align ``buf`` to ``n`` bytes, counted after the 4-byte encapsulation header."""
-    buf += _PAD[-(len(buf) - 4) % n]
+_name_string = functools.lru_cache(maxsize=256)(string)  # frame ids and namespaces repeat
 
 
 def _empty_tail(text_first: bool) -> bytes:
@@ -68,12 +55,12 @@ def _empty_tail(text_first: bool) -> bytes:
     (sensor_msgs/CompressedImage: header stamp and frame_id, format, data) and uv_coordinates; or
     mesh_resource, mesh_file (filename, data) and mesh_use_embedded_materials."""
     buf = bytearray(ENCAPSULATION)
-    empty = cdr_string("")
-    parts = ([empty, _STAMP.pack(0, 0), empty, empty, _U32.pack(0), _U32.pack(0)] if text_first
-             else [empty, empty, _U32.pack(0), b"\x00"])
+    empty = string("")
+    parts = ([empty, TIME.pack(0, 0), empty, empty, U32.pack(0), U32.pack(0)] if text_first
+             else [empty, empty, U32.pack(0), b"\x00"])
     for part in parts:
         if part != b"\x00":
-            _pad(buf, 4)
+            pad(buf, 4)
         buf += part
     return bytes(buf[4:])
 
@@ -95,30 +82,30 @@ def encode_marker_array(markers: Sequence[MarkerSpec], stamp_ns: int, frame_id: 
     """The CDR bytes of a MarkerArray of ``markers``, every header stamped ``stamp_ns`` [ns] in ``frame_id``."""
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     buf = bytearray(ENCAPSULATION)
-    buf += _U32.pack(len(markers))
-    head = _STAMP.pack(sec, nsec) + _name_string(frame_id)
+    buf += U32.pack(len(markers))
+    head = TIME.pack(sec, nsec) + _name_string(frame_id)
     for m in markers:
-        _pad(buf, 4)
+        pad(buf, 4)
         buf += head
-        _pad(buf, 4)
+        pad(buf, 4)
         buf += _name_string(m.ns)
-        _pad(buf, 4)
+        pad(buf, 4)
         buf += _I3.pack(m.id, m.type, m.action)
-        _pad(buf, 8)
+        pad(buf, 8)
         buf += _BODY.pack(*m.position, 0.0, 0.0, 0.0, 1.0, *m.scale, *m.color, 0, 0, False)
         points = m.points if m.points is not None and len(m.points) else None
-        _pad(buf, 4)
-        buf += _U32.pack(0 if points is None else len(points))
+        pad(buf, 4)
+        buf += U32.pack(0 if points is None else len(points))
         if points is not None:
-            _pad(buf, 8)
+            pad(buf, 8)
             buf += _points_bytes(points)
         colors = m.colors if m.colors is not None and len(m.colors) else None
-        _pad(buf, 4)
-        buf += _U32.pack(0 if colors is None else len(colors))
+        pad(buf, 4)
+        buf += U32.pack(0 if colors is None else len(colors))
         if colors is not None:
             buf += np.asarray(colors, dtype="<f4").reshape(-1, 4).tobytes()
         buf += _TEXTURE_TO_UV  # 4-aligned after the colours' count and float32 values
-        buf += cdr_string(m.text)
-        _pad(buf, 4)
+        buf += string(m.text)
+        pad(buf, 4)
         buf += _MESH_TAIL
     return bytes(buf)

@@ -10,7 +10,8 @@ publish the bytes (``Publisher.publish`` takes serialized messages); subscribers
 messages of the topic's type.
 
 ``decode_joint_state`` is the subscribers' side for ``/joint_states``: the sample from the CDR bytes
-of any sensor_msgs/JointState (not only this encoder's), without building the message's Python object.
+of any sensor_msgs/JointState (not only this encoder's), without building the message's Python object;
+``float64_multiarray_data`` the same for the labelled arrays (their ``data``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import numpy as np
 
 from ft_msgs_py import convert, foreign
 from ft_msgs_py import topics as T
+from ft_msgs_py.cdr import TIME, Reader
+from ft_msgs_py.cdr import align as _align
 from ft_msgs_py.fixed_shape import FixedShapeSerializer
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
@@ -116,10 +119,6 @@ class WireEncoder:
         return self._encode(T.DESIRED_STATE, lambda: convert.desired_to_msg(desired), desired.to_list())
 
 
-_U32 = struct.Struct("<I")
-_STAMP_STRUCT = struct.Struct("<iI")
-
-
 #: JointState layouts already parsed: length -> (bytes from frame_id to the position values, the
 #: three (count offset, count bytes, values offset, count) of position, velocity, effort).
 _JS_LAYOUTS: dict[int, tuple[bytes, tuple[tuple[int, bytes, int, int], ...]]] = {}
@@ -148,7 +147,7 @@ def decode_joint_state(cdr: bytes, dt_s: float) -> JointSample:
 
 def _sample(cdr: bytes, dt_s: float, position: np.ndarray, velocity: np.ndarray,
             effort: np.ndarray) -> JointSample:
-    sec, nanosec = _STAMP_STRUCT.unpack_from(cdr, 4)
+    sec, nanosec = TIME.unpack_from(cdr, 4)
     dt_ns = int(round(dt_s * 1e9))
     step = int(round((sec * 1_000_000_000 + nanosec) / dt_ns))
     return JointSample(step=step, time_s=step * dt_s, position=position, velocity=velocity, effort=effort)
@@ -157,40 +156,56 @@ def _sample(cdr: bytes, dt_s: float, position: np.ndarray, velocity: np.ndarray,
 def _decode_joint_state_parsed(cdr: bytes, dt_s: float) -> JointSample:
     """``decode_joint_state`` by walking the CDR (and remembering the layout)."""
     slots: list[tuple[int, bytes, int, int]] = []
-
-    def align(pos: int, n: int) -> int:  # CDR alignment is relative to the body (after 4 bytes)
-        return 4 + ((pos - 4 + n - 1) // n) * n
-
-    def skip_string(pos: int) -> int:
-        pos = align(pos, 4)
-        (length,) = _U32.unpack_from(cdr, pos)
-        return pos + 4 + length
-
-    def doubles(pos: int) -> tuple[np.ndarray, int]:
-        pos = align(pos, 4)
-        count_at = pos
-        (count,) = _U32.unpack_from(cdr, pos)
-        pos = align(pos + 4, 8) if count else pos + 4
-        if pos + 8 * count > len(cdr):
-            raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
-        slots.append((count_at, bytes(cdr[count_at:count_at + 4]), pos, count))
-        return np.frombuffer(cdr, "<f8", count, pos).copy(), pos + 8 * count
-
+    arrays: list[np.ndarray] = []
     try:
-        if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
-            raise ValueError("not a little-endian CDR message")
-        sec, nanosec = _STAMP_STRUCT.unpack_from(cdr, 4)
-        pos = skip_string(12)  # frame_id
-        pos = align(pos, 4)
-        (names,) = _U32.unpack_from(cdr, pos)
-        pos += 4
-        for _ in range(names):
-            pos = skip_string(pos)
-        position, pos = doubles(pos)
-        velocity, pos = doubles(pos)
-        effort, pos = doubles(pos)
+        if len(cdr) < 16:
+            raise ValueError(f"{len(cdr)} bytes: too short")
+        r = Reader(cdr)
+        r.take(8)  # stamp
+        r.skip_string()  # frame_id
+        for _ in range(r.u32()):  # names
+            r.skip_string()
+        for _ in range(3):  # position, velocity, effort
+            count_at = _align(r.pos, 4)
+            at, count = r.f64_sequence()
+            slots.append((count_at, bytes(cdr[count_at:count_at + 4]), at, count))
+            arrays.append(r.f64_values(at, count))
     except (struct.error, ValueError) as exc:
         raise ValueError(f"not a serialized sensor_msgs/JointState ({exc})") from None
     if len(_JS_LAYOUTS) < _JS_LAYOUTS_MAX:
         _JS_LAYOUTS[len(cdr)] = (bytes(cdr[12:slots[0][0] + 4]), tuple(slots))
-    return _sample(cdr, dt_s, position, velocity, effort)
+    return _sample(cdr, dt_s, *arrays)
+
+
+#: Layouts already parsed: message length -> (the bytes before ``data``'s values, data offset, count).
+_F64_HEADERS: dict[int, tuple[bytes, int, int]] = {}
+_F64_HEADERS_MAX = 64
+
+
+def float64_multiarray_data(cdr: bytes) -> np.ndarray:
+    """The ``data`` of a serialized std_msgs/Float64MultiArray (CDR little endian, as rclpy publishes
+    it), without building the layout's Python objects. Raises ValueError on anything else.
+
+    A topic's messages share their layout (labels, sizes, count), hence every byte before the values:
+    once a message of that length was parsed, a message that starts with the same bytes has its
+    values at the same offset (about 1 us instead of 4; ``deserialize_message`` of a labelled layout
+    takes 20 to 40 us)."""
+    hit = _F64_HEADERS.get(len(cdr))
+    if hit is not None and cdr.startswith(hit[0]):
+        return np.frombuffer(cdr, "<f8", hit[2], hit[1]).copy()
+    try:
+        if len(cdr) < 16:
+            raise ValueError(f"{len(cdr)} bytes: too short")
+        r = Reader(cdr)
+        for _ in range(r.u32()):  # layout.dim: label, size, stride
+            r.skip_string()
+            r.u32()
+            r.u32()
+        r.u32()  # layout.data_offset
+        at, count = r.f64_sequence()
+        values = r.f64_values(at, count)
+    except (struct.error, ValueError) as exc:
+        raise ValueError(f"not a serialized std_msgs/Float64MultiArray ({exc})") from None
+    if len(_F64_HEADERS) < _F64_HEADERS_MAX:
+        _F64_HEADERS[len(cdr)] = (bytes(cdr[:at]), at, count)
+    return values

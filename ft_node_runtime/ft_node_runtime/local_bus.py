@@ -28,7 +28,6 @@ slice on, as a late joiner of a volatile topic does.
 
 from __future__ import annotations
 
-import struct
 import time
 import weakref
 from collections import deque
@@ -42,10 +41,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.publisher import Publisher
 from rclpy.task import Future
 
-from ft_msgs_py.fixed_shape import serialize as exact_bytes
+from ft_msgs_py.cdr import HEADER, TIME
+from ft_msgs_py.cdr import serialize as exact_bytes
 
 Callback = Callable[[bytes], None]
-_CLOCK_TIME = struct.Struct("<iI")  # rosgraph_msgs/Clock: sec, nanosec (little-endian CDR)
 
 _BUSES: weakref.WeakKeyDictionary[Context, LocalBus] = weakref.WeakKeyDictionary()
 
@@ -120,7 +119,7 @@ class LocalBus:
         ros_time = ClockType.ROS_TIME
 
         def on_clock(cdr: bytes) -> None:  # ROSClock.set_ros_time_override, without a Time object
-            sec, nanosec = _CLOCK_TIME.unpack_from(cdr, 4)  # builtin_interfaces/Time after the CDR header
+            sec, nanosec = TIME.unpack_from(cdr, HEADER)  # rosgraph_msgs/Clock: its Time (little endian)
             point = _rclpy.rcl_time_point_t(sec * 1_000_000_000 + nanosec, ros_time)
             for handle in handles:  # single-threaded: the nodes, and their clocks, outlive the drain loop
                 handle.set_ros_time_override(point)

@@ -16,7 +16,6 @@ lockstep cannot send now, or a second one for a step, is foreign: rejected, coun
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
@@ -28,7 +27,7 @@ from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.message_types import message_class
-from ft_msgs_py.wire import WireEncoder, decode_joint_state
+from ft_msgs_py.wire import WireEncoder, decode_joint_state, float64_multiarray_data
 from ft_node_runtime import local_bus, node_common
 
 V = TypeVar("V")
@@ -112,56 +111,11 @@ def initial_mode(scenario: Mapping[str, Any]) -> SupervisorOutput:
     return SupervisorOutput.initial(len(names), Strategy.from_name(scenario["recovery"]["strategy"]), active)
 
 
-_U32 = struct.Struct("<I")
-
-
 @dataclass
 class ArrayMessage:
     """Stands in for a std_msgs/Float64MultiArray in ``ft_msgs_py.convert.msg_to_*`` (they read ``data``)."""
 
     data: np.ndarray
-
-
-#: Layouts already parsed: message length -> (the bytes before ``data``'s values, data offset, count).
-_F64_HEADERS: dict[int, tuple[bytes, int, int]] = {}
-_F64_HEADERS_MAX = 64
-
-
-def float64_multiarray_data(cdr: bytes) -> np.ndarray:
-    """The ``data`` of a serialized std_msgs/Float64MultiArray (CDR little endian, as rclpy publishes
-    it), without building the layout's Python objects. Raises ValueError on anything else.
-
-    A topic's messages share their layout (labels, sizes, count), hence every byte before the values:
-    once a message of that length was parsed, a message that starts with the same bytes has its
-    values at the same offset (about 1 us instead of 4; ``deserialize_message`` of a labelled layout
-    takes 20 to 40 us)."""
-    hit = _F64_HEADERS.get(len(cdr))
-    if hit is not None and cdr.startswith(hit[0]):
-        return np.frombuffer(cdr, "<f8", hit[2], hit[1]).copy()
-
-    def align(pos: int, n: int) -> int:  # CDR alignment is relative to the body (after 4 bytes)
-        return 4 + ((pos - 4 + n - 1) // n) * n
-
-    try:
-        if len(cdr) < 16 or cdr[0] != 0 or cdr[1] != 1:
-            raise ValueError("not a little-endian CDR message")
-        pos = 4
-        (dims,) = _U32.unpack_from(cdr, pos)
-        pos += 4
-        for _ in range(dims):
-            (length,) = _U32.unpack_from(cdr, pos)
-            pos = align(pos + 4 + length, 4) + 8  # label, then size and stride
-        pos = align(pos, 4) + 4  # data_offset
-        (count,) = _U32.unpack_from(cdr, pos)
-        pos = align(pos + 4, 8)
-        if pos + 8 * count > len(cdr):
-            raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
-        values = np.frombuffer(cdr, "<f8", count, pos).copy()
-    except (struct.error, ValueError) as exc:
-        raise ValueError(f"not a serialized std_msgs/Float64MultiArray ({exc})") from None
-    if len(_F64_HEADERS) < _F64_HEADERS_MAX:
-        _F64_HEADERS[len(cdr)] = (bytes(cdr[:pos]), pos, count)
-    return values
 
 
 class StepBuffer(Generic[V]):

@@ -15,6 +15,7 @@ import yaml
 
 from ft_bringup import graph_runner, process_tools
 from ft_msgs_py import topics as T
+from ft_msgs_py import wire
 from ft_node_runtime import lockstep, node_common
 
 # --- lockstep joins --------------------------------------------------------------------------
@@ -87,15 +88,15 @@ def test_raw_float64_multiarray_decoding_matches_rclpy() -> None:
     ]
     for msg in messages:
         cdr = serialize_message(msg)
-        ours = lockstep.float64_multiarray_data(cdr)
+        ours = wire.float64_multiarray_data(cdr)
         np.testing.assert_array_equal(ours, np.asarray(deserialize_message(cdr, Float64MultiArray).data))
         ours[:] = 0.0  # a writable copy, not a view of the bytes
-    mode = convert.msg_to_mode(lockstep.ArrayMessage(lockstep.float64_multiarray_data(
+    mode = convert.msg_to_mode(lockstep.ArrayMessage(wire.float64_multiarray_data(
         serialize_message(messages[0]))), n)
     np.testing.assert_array_equal(mode.to_array(), lockstep.initial_mode(scenario).to_array())
     for bad in (b"", b"\x00\x01\x00\x00" + b"\xff" * 12, serialize_message(messages[3])[:-8]):
         with pytest.raises(ValueError, match="Float64MultiArray"):
-            lockstep.float64_multiarray_data(bad)
+            wire.float64_multiarray_data(bad)
 
 
 # --- parameter files ------------------------------------------------------------------------------

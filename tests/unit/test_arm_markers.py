@@ -13,7 +13,7 @@ from visualization_msgs.msg import MarkerArray
 from ft_bringup.direct_runner import simulate
 from ft_msgs_py import marker_cdr as mc
 from ft_msgs_py import topics as T
-from ft_msgs_py.cdr_size import padding
+from ft_msgs_py.cdr import padding
 from ft_robot_models.planar_kinematics import PlanarChain
 from ft_scenario.scenario import load_scenario
 from ft_sim.arm_view import HEALTH_RGBA, MARKER_NAMESPACES, frame_text

@@ -16,7 +16,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from ft_bringup.bag import BagWriter, TopicSpec, bag_info, decode, read_messages, serialize, tools
+from ft_bringup.bag import BagWriter, TopicSpec, bag_info, decode, read_messages, tools
+from ft_msgs_py.cdr import serialize
 
 SYNC_PERIOD_S = 0.3
 BASE_NS = 5_000_000_000

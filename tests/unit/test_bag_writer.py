@@ -29,9 +29,9 @@ from ft_bringup.bag import (
     msgdefs,
     qos_yaml,
     read_messages,
-    serialize,
     tools,
 )
+from ft_msgs_py.cdr import serialize
 
 TOPICS = {
     '/joint_states': 'sensor_msgs/msg/JointState',

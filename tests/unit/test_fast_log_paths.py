@@ -15,10 +15,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ft_bringup.bag import serialize
 from ft_bringup.bag.fast_mcap import FastMessageWriter
 from ft_msgs_py import convert, foreign
-from ft_msgs_py.cdr_size import padding
+from ft_msgs_py.cdr import padding, serialize
 from ft_msgs_py.codes import Stage, Strategy
 from ft_msgs_py.fixed_shape import FixedShapeSerializer
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput, desired_layout, supervisor_layout
@@ -200,7 +199,7 @@ def test_layout_caches_decode_like_a_full_parse() -> None:
     again, not read at the remembered offsets."""
     from std_msgs.msg import MultiArrayDimension
 
-    from ft_node_runtime.lockstep import float64_multiarray_data
+    from ft_msgs_py.wire import float64_multiarray_data
 
     def joint_state(names: list[str], pos: list[float], vel: list[float], eff: list[float]) -> bytes:
         msg = JointState()

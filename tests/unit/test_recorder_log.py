@@ -7,8 +7,9 @@ from __future__ import annotations
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ft_bringup.recorder_node import ONE_PER_STEP, header_stamp_ns, recorder_accounting
+from ft_bringup.recorder_node import ONE_PER_STEP, recorder_accounting
 from ft_msgs_py import topics as T
+from ft_msgs_py.cdr import stamp_ns
 
 
 def test_accounting_counts_the_missing_messages_of_one_per_step_topics() -> None:
@@ -33,9 +34,9 @@ def test_stamps_are_read_where_each_message_keeps_them() -> None:
     array.markers[0].header.stamp.sec, array.markers[0].header.stamp.nanosec = 1, 419_000_000
     array.markers[1].header.stamp.sec = 7  # only the first marker's stamp counts
     data = serialize_message(array)
-    assert header_stamp_ns(data, 8) == 1_419_000_000
+    assert stamp_ns(data, 8) == 1_419_000_000
     try:
-        header_stamp_ns(data[:12], 8)
+        stamp_ns(data[:12], 8)
     except ValueError as exc:
         assert "too short for a stamp at byte 8" in str(exc)
     else:

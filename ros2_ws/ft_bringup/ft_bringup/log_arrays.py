@@ -2,22 +2,21 @@
 
 A run's per-step topics keep one shape for the whole run (``ft_msgs_py.fixed_shape``): the same joint
 names, frame ids and labels, the same sequence lengths, so the same byte offsets for every number. A
-``Walker`` parses one message of a type (little-endian CDR, alignment relative to the body after the
-4-byte encapsulation header) into its numeric fields' offsets; ``decode`` groups a topic's payloads
-by length, walks the first of each group, checks with one numpy comparison that every other byte of
-the group (names, labels, counts) equals the walked message's, and reads every field of the group
-with one strided copy. A message that differs is walked on its own: one parser, two speeds.
+``Walker`` parses one message of a type (little-endian CDR, ``ft_msgs_py.cdr.Reader``) into its
+numeric fields' offsets; ``decode`` groups a topic's payloads by length, walks the first of each
+group, checks with one numpy comparison that every other byte of the group (names, labels, counts)
+equals the walked message's, and reads every field of the group with one strided copy. A message
+that differs is walked on its own: one parser, two speeds.
 """
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-_U32 = struct.Struct("<I")
+from ft_msgs_py.cdr import Reader
 
 
 @dataclass(frozen=True)
@@ -29,44 +28,15 @@ class FieldAt:
     dtype: str
 
 
-class Cdr:
-    """Offsets of the fields of one little-endian CDR message (``ValueError`` past its end)."""
+class Cdr(Reader):
+    """``ft_msgs_py.cdr.Reader`` giving each numeric field as a ``FieldAt``."""
 
-    def __init__(self, data: bytes) -> None:
-        if len(data) < 4 or data[0] != 0 or data[1] != 1:
-            raise ValueError("not a little-endian CDR message")
-        self.data = data
-        self.pos = 4
+    def scalar_at(self, dtype: str) -> FieldAt:
+        return FieldAt(self.scalar(np.dtype(dtype).itemsize), 1, dtype)
 
-    def _align(self, n: int) -> None:
-        self.pos = 4 + ((self.pos - 4 + n - 1) // n) * n
-
-    def _take(self, n: int) -> int:
-        at = self.pos
-        self.pos += n
-        if self.pos > len(self.data):
-            raise ValueError(f"message of {len(self.data)} bytes cut short at byte {at}")
-        return at
-
-    def u32(self) -> int:
-        self._align(4)
-        return _U32.unpack_from(self.data, self._take(4))[0]
-
-    def scalar(self, dtype: str) -> FieldAt:
-        size = np.dtype(dtype).itemsize
-        self._align(size)
-        return FieldAt(self._take(size), 1, dtype)
-
-    def string(self) -> str:
-        n = self.u32()
-        at = self._take(n)
-        return bytes(self.data[at:at + n]).rstrip(b"\0").decode()
-
-    def f64_sequence(self) -> FieldAt:
-        n = self.u32()
-        if n:
-            self._align(8)
-        return FieldAt(self._take(8 * n), n, "<f8")
+    def f64_sequence_at(self) -> FieldAt:
+        at, n = self.f64_sequence()
+        return FieldAt(at, n, "<f8")
 
 
 Walker = Callable[[bytes], dict[str, FieldAt]]
@@ -75,12 +45,12 @@ Walker = Callable[[bytes], dict[str, FieldAt]]
 def walk_joint_state(data: bytes) -> dict[str, FieldAt]:
     """sensor_msgs/JointState: stamp (sec, nanosec), position, velocity, effort."""
     c = Cdr(data)
-    sec, nanosec = c.scalar("<i4"), c.scalar("<u4")
+    sec, nanosec = c.scalar_at("<i4"), c.scalar_at("<u4")
     c.string()  # frame_id
     for _ in range(c.u32()):
         c.string()
-    return {"sec": sec, "nanosec": nanosec, "position": c.f64_sequence(), "velocity": c.f64_sequence(),
-            "effort": c.f64_sequence()}
+    return {"sec": sec, "nanosec": nanosec, "position": c.f64_sequence_at(), "velocity": c.f64_sequence_at(),
+            "effort": c.f64_sequence_at()}
 
 
 def walk_float64_multiarray(data: bytes) -> dict[str, FieldAt]:
@@ -99,21 +69,21 @@ def walk_float64_multiarray(data: bytes) -> dict[str, FieldAt]:
         c.u32()
         c.u32()
     c.u32()  # layout.data_offset
-    out["data"] = c.f64_sequence()
+    out["data"] = c.f64_sequence_at()
     return out
 
 
 def walk_pose_stamped(data: bytes) -> dict[str, FieldAt]:
     """geometry_msgs/PoseStamped: stamp, position (x, y, z), orientation (x, y, z, w)."""
     c = Cdr(data)
-    sec, nanosec = c.scalar("<i4"), c.scalar("<u4")
+    sec, nanosec = c.scalar_at("<i4"), c.scalar_at("<u4")
     c.string()
-    pos = c.scalar("<f8")
-    c.scalar("<f8")
-    c.scalar("<f8")
-    ori = c.scalar("<f8")
+    pos = c.scalar_at("<f8")
+    c.scalar(8)
+    c.scalar(8)
+    ori = c.scalar_at("<f8")
     for _ in range(3):
-        c.scalar("<f8")
+        c.scalar(8)
     return {"sec": sec, "nanosec": nanosec, "position": FieldAt(pos.offset, 3, "<f8"),
             "orientation": FieldAt(ori.offset, 4, "<f8")}
 

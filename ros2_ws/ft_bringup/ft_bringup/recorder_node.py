@@ -29,7 +29,6 @@ the bag's custom data ``scenario_yaml``, as the direct runner writes it),
 from __future__ import annotations
 
 import copy
-import struct
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -44,6 +43,7 @@ from ft_bringup.bag import BagWriter, TopicSpec
 from ft_bringup.bag.qos_yaml import qos_from_rclpy
 from ft_bringup.run_log import scenario_metadata
 from ft_msgs_py import topics as T
+from ft_msgs_py.cdr import stamp_ns
 from ft_msgs_py.message_types import message_class
 from ft_node_runtime import lockstep, node_common
 
@@ -60,18 +60,6 @@ MARKER_TOPICS = frozenset({T.ARM_MARKERS})
 #: Topics with exactly one message per step (so a missing one is a lost one).
 ONE_PER_STEP = (T.CLOCK, T.JOINT_STATES, T.FAULT_TRUTH, T.EE_POSE, T.SUPERVISOR_MODE)
 ACCOUNTING_RECORD = "ft_recorder"
-_TIME = struct.Struct("<iI")
-_TIME_BE = struct.Struct(">iI")
-
-
-def header_stamp_ns(cdr: bytes, offset: int = 4) -> int:
-    """The Time (sec, nanosec) at ``offset`` of a CDR message (4: the leading one, after the 4-byte
-    encapsulation header) [ns]."""
-    if len(cdr) < offset + 8:
-        raise ValueError(f"CDR message of {len(cdr)} bytes: too short for a stamp at byte {offset}")
-    sec, nsec = (_TIME if cdr[1] & 1 else _TIME_BE).unpack_from(cdr, offset)
-    return sec * 1_000_000_000 + nsec
-
 
 def recorder_accounting(received: Mapping[str, int], steps: int) -> dict[str, str]:
     """The ``ft_recorder`` metadata record: steps seen, messages received per topic, and lost per
@@ -150,13 +138,13 @@ class RecorderNode(node_common.GraphNode):
         def on_message(data: bytes) -> None:
             received[topic] += 1
             if stamped:
-                stamp = header_stamp_ns(data)
+                stamp = stamp_ns(data)
                 if per_step:
                     stamps.add(stamp)
                 if stamp > self.sim_time_ns:
                     self.sim_time_ns = stamp
             elif marker and len(data) >= 16 and data[4:8] != b"\0\0\0\0":  # a non-empty array
-                stamp = header_stamp_ns(data, 8)
+                stamp = stamp_ns(data, 8)
                 if stamp > self.sim_time_ns:
                     self.sim_time_ns = stamp
             t = self.sim_time_ns

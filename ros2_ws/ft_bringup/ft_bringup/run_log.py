@@ -20,11 +20,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ft_bringup.bag import BagWriter, TopicSpec, serialize
+from ft_bringup.bag import BagWriter, TopicSpec
 from ft_bringup.bag.fast_mcap import LOG_TIME_OFFSET, MESSAGE_HEAD, PUBLISH_TIME_OFFSET, message_head
 from ft_bringup.bag.qos_yaml import qos_from_rclpy
 from ft_msgs_py import convert, foreign
 from ft_msgs_py import topics as T
+from ft_msgs_py.cdr import serialize
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_msgs_py.wire import WireEncoder

@@ -22,7 +22,6 @@ A killed writer loses its open chunk either way; closed chunks stay readable.
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 import signal
@@ -35,10 +34,8 @@ from typing import Any
 import mcap
 import yaml
 from mcap.writer import CompressionType
-from rclpy.serialization import serialize_message
-from rosidl_parser import definition as rosidl_def
 
-from ft_msgs_py.cdr_size import exact_length
+from ft_msgs_py.cdr import serialize
 
 from . import msgdefs, qos_yaml
 from .fast_mcap import FastMessageWriter as McapWriter
@@ -75,79 +72,6 @@ class _Topic:
     qos: list[dict[str, Any]]
     type_hash: str
     count: int = 0
-
-
-def serialize(msg: Any) -> bytes:
-    """``rclpy.serialization.serialize_message`` cut to the exact CDR length (as on the wire).
-
-    rclpy returns Fast-CDR's size estimate, which may carry a few uninitialized trailing bytes: the
-    generated size functions add the element alignment in front of every primitive sequence, also
-    when it is empty. Messages without an empty primitive sequence are therefore exact and are
-    returned as they are (``_has_empty_primitive_sequence``, a cheap walk of only the fields that can
-    hold one); the others are cut to ``exact_length``.
-    """
-    data = serialize_message(msg)
-    if not _has_empty_primitive_sequence(msg):
-        return data
-    try:
-        n = exact_length(msg)
-    except ValueError:  # a type the size walker does not know (wstring): keep rclpy's buffer
-        return data
-    return data[:n] if n < len(data) else data
-
-
-# Per message class: the fields that are, or may contain, a primitive sequence, as (name, kind) with
-# kind 'seq' (primitive sequence), 'msg' (nested message), 'msgs' (sequence/array of messages);
-# None for a class with a field type this walk does not know (always cut exactly).
-_EmptyPlan = tuple[tuple[str, str, Any], ...] | None
-_EMPTY_PLANS: dict[type, _EmptyPlan] = {}
-
-
-def _empty_plan(cls: type) -> _EmptyPlan:
-    if cls in _EMPTY_PLANS:
-        return _EMPTY_PLANS[cls]
-    _EMPTY_PLANS[cls] = None  # recursion guard (ROS messages cannot nest themselves)
-    names = [s[1:] for s in cls.__slots__ if s != '_check_fields']
-    plan: list[tuple[str, str, Any]] = []
-    for name, t in zip(names, cls.SLOT_TYPES, strict=True):
-        is_seq = isinstance(t, rosidl_def.AbstractSequence)
-        value_type = t.value_type if isinstance(t, rosidl_def.AbstractSequence | rosidl_def.Array) else t
-        if isinstance(value_type, rosidl_def.BasicType):
-            if is_seq:
-                plan.append((name, 'seq', None))
-        elif isinstance(value_type, rosidl_def.NamespacedType):
-            module = importlib.import_module('.'.join(value_type.namespaces))
-            sub_cls = getattr(module, value_type.name)
-            sub = _empty_plan(sub_cls)
-            if sub is None:
-                return None
-            if sub:
-                plan.append((name, 'msg' if value_type is t else 'msgs', sub))
-        elif not isinstance(value_type, rosidl_def.AbstractString) or isinstance(
-                value_type, rosidl_def.AbstractWString):
-            return None
-    _EMPTY_PLANS[cls] = tuple(plan)
-    return _EMPTY_PLANS[cls]
-
-
-def _walk_empty(msg: Any, plan: tuple[tuple[str, str, Any], ...]) -> bool:
-    for name, kind, sub in plan:
-        value = getattr(msg, name)
-        if kind == 'seq':
-            if len(value) == 0:
-                return True
-        elif kind == 'msg':
-            if _walk_empty(value, sub):
-                return True
-        elif any(_walk_empty(item, sub) for item in value):
-            return True
-    return False
-
-
-def _has_empty_primitive_sequence(msg: Any) -> bool:
-    """Whether ``msg`` holds an empty primitive sequence anywhere (True for unknown field types)."""
-    plan = _empty_plan(type(msg))
-    return plan is None or _walk_empty(msg, plan)
 
 
 def _custom_data(extra: dict | None) -> dict[str, str]:
