@@ -29,6 +29,7 @@ from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.message_types import message_class
 from ft_msgs_py.wire import WireEncoder, decode_joint_state, float64_multiarray_data
 from ft_node_runtime import local_bus, node_common
+from ft_node_runtime.foreign_guard import ForeignGuard
 
 V = TypeVar("V")
 
@@ -217,7 +218,7 @@ class LockstepNode(node_common.GraphNode):
         self.readiness = node_common.Readiness(self)
         self.next_step = 0
         self.wire = WireEncoder(self.joint_names, self.dt_s)  # the per-step messages as CDR bytes
-        self.foreign = foreign.ForeignGuard(self)  # rejected messages (ft_msgs_py.foreign)
+        self.foreign = ForeignGuard(self)  # rejected messages (ft_msgs_py.foreign)
 
     def contract_publisher(self, topic: str):  # noqa: ANN201
         """A publisher of a contract topic; readiness waits for its subscribers in the graph plus

@@ -6,11 +6,11 @@ container holds components, with intra-process communication as rclcpp offers it
 one ``ft_node_runtime.local_bus.LocalBus``: the same serialized bytes reach the same callbacks without
 crossing DDS, with the record they were serialized from, which the nodes read instead of decoding;
 DDS gets a copy whenever an outside node subscribes, so outside nodes still see every topic.
-``/clock`` on the bus drives the nodes' one shared clock. Flags (before ``--ros-args``):
-``--no-intra-process``: every message over DDS instead, the nodes sharing one ``/clock``
-subscription (``share_clock``); ``--read-only-records``: the shared records read-only, so that a
-node changing one raises (a check for changed cores). The process ends when the simulator finishes
-(its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before the file is closed.
+``/clock`` on the bus drives the nodes' one shared clock (``ft_node_runtime.shared_clock``). Flags
+(before ``--ros-args``): ``--no-intra-process``: every message over DDS instead, the nodes sharing one
+``/clock`` subscription (``share_clock``); ``--read-only-records``: the shared records read-only, so
+that a node changing one raises (a check for changed cores). The process ends when the simulator
+finishes (its exit code), or with 0 on SIGINT/SIGTERM; the recorder drains before the file is closed.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from ft_msgs_py import topics as T
 from ft_node_runtime import local_bus, node_common
 from ft_node_runtime.local_bus import LocalBus
 from ft_node_runtime.lockstep import GRAPH_NODES, check_graph_nodes, publishers_of
+from ft_node_runtime.shared_clock import drive_clocks, share_clock
 
 #: Command-line flag of the composed process: every message over DDS (no ``LocalBus``).
 NO_INTRA_PROCESS_FLAG = "--no-intra-process"
@@ -81,45 +82,6 @@ def bus_topics(graph_nodes: Sequence[str]) -> list[str]:
     when the process holds the whole graph)."""
     return [t.name for t in T.TOPICS if publishers_of(t.name, graph_nodes) > 0
             and publishers_of(t.name, graph_nodes) == publishers_of(t.name, GRAPH_NODES)]
-
-
-def drive_clocks(bus: LocalBus, nodes: Sequence[node_common.GraphNode]) -> int:
-    """The ``use_sim_time`` nodes share one clock, which follows ``/clock`` on the bus; their
-    TimeSources' DDS subscriptions are removed. Returns how many nodes the bus's clock serves.
-
-    Their clocks would all be set from the same message anyway: one clock set a step instead of five
-    (``get_clock()`` of each node returns the shared one; rclpy keeps a node's clock private)."""
-    sim_time = [n for n in nodes if n.get_clock().ros_time_is_active]
-    if not bus.carries(T.CLOCK):
-        share_clock(nodes)
-        return 0
-    for node in sim_time:
-        node._time_source.detach_node()  # noqa: SLF001 -- destroys that node's /clock subscription
-    if sim_time:
-        shared = sim_time[0].get_clock()
-        for node in sim_time[1:]:
-            node._clock = shared  # noqa: SLF001 -- get_clock(), timers and rates use it
-        bus.drive_clocks([shared])
-    return len(sim_time)
-
-
-def share_clock(nodes: Sequence[node_common.GraphNode]) -> int:
-    """One ``/clock`` subscription for the process: the first sim-time node's TimeSource drives the
-    clocks of the others, whose own subscriptions are removed. Returns how many were removed.
-
-    Each ``use_sim_time`` node otherwise takes every /clock message itself (rclpy's TimeSource); at
-    1 kHz that was a quarter of the composed process's time. The recorder still records /clock
-    through its own subscription. Setting ``use_sim_time`` on a node at run time is not supported
-    here (its TimeSource has no node any more).
-    """
-    sim_time = [n for n in nodes if n.get_clock().ros_time_is_active]
-    if len(sim_time) < 2:
-        return 0
-    driver = sim_time[0]._time_source  # noqa: SLF001 -- rclpy keeps a node's TimeSource private
-    for node in sim_time[1:]:
-        node._time_source.detach_node()  # noqa: SLF001 -- destroys that node's /clock subscription
-        driver.attach_clock(node.get_clock())
-    return len(sim_time) - 1
 
 
 USAGE = f"""usage: python -m ft_bringup.composed [{NO_INTRA_PROCESS_FLAG}] [{READ_ONLY_RECORDS_FLAG}] \\
