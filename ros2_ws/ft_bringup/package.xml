@@ -19,7 +19,6 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>domain_coordinator</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
