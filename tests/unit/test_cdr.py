@@ -63,7 +63,7 @@ def test_stamp_reads_the_leading_time_in_either_byte_order() -> None:
     assert cdr.little_endian(data) and cdr.stamp(data) == (7, 5) and cdr.stamp_ns(data) == 7_000_000_005
     big = b"\x00\x00\x00\x00" + cdr.TIME_BE.pack(-3, 9)
     assert cdr.stamp(big) == (-3, 9)
-    with pytest.raises(ValueError, match="too short for a leading stamp"):
+    with pytest.raises(ValueError, match="too short for a stamp at byte 4"):
         cdr.stamp(data[:10])
 
 
