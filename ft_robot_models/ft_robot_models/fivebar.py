@@ -16,7 +16,7 @@ Choices the paper leaves open (docs/PARALLEL.md): base separation 0.5 m, leg 2 e
 (leg2_phi2 in (0, pi)), leg 1 elbow branch -1 (the paper's start has leg1_phi2 = -90 deg).
 
 Dynamics of each leg come from Pinocchio (``RobotDynamics`` of the URDF by ``planar_chain_urdf``);
-the kinematics of the 2R legs (tip, Jacobian, Jdot qd) are evaluated in closed form, which the
+the kinematics of the 2R legs (tip, Jacobian, Jdot qd) are ``PlanarChain``'s closed form, which the
 tests check against Pinocchio's tip frame.
 """
 
@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import pinocchio as pin
 
+from ft_robot_models.planar_kinematics import PlanarChain
 from ft_robot_models.robot_model import GRAVITY_M_S2, RobotDynamics
 from ft_robot_models.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
 
@@ -152,29 +153,6 @@ def _vec(name: str, value: object, n: int) -> np.ndarray:
     return arr
 
 
-def leg_kinematics(
-    base_x: float, l1: float, l2: float, a1: float, a2: float, w1: float = 0.0, w2: float = 0.0
-) -> tuple[float, float, float, float, float, float, float, float]:
-    """Closed-form kinematics of one 2R leg with its base at (base_x, 0).
-
-    Returns (x, y, J00, J01, J10, J11, ax, ay): the tip [m], the tip Jacobian [m/rad] and the
-    velocity-product tip acceleration Jdot qd [m/s^2] at joint rates (w1, w2) [rad/s].
-    """
-    s1, c1 = math.sin(a1), math.cos(a1)
-    s12, c12 = math.sin(a1 + a2), math.cos(a1 + a2)
-    w12 = w1 + w2
-    return (
-        base_x + l1 * c1 + l2 * c12,
-        l1 * s1 + l2 * s12,
-        -l1 * s1 - l2 * s12,
-        -l2 * s12,
-        l1 * c1 + l2 * c12,
-        l2 * c12,
-        -l1 * c1 * w1 * w1 - l2 * c12 * w12 * w12,
-        -l1 * s1 * w1 * w1 - l2 * s12 * w12 * w12,
-    )
-
-
 def leg_ik(base_x: float, l1: float, l2: float, x: float, y: float, elbow: int) -> tuple[float, float]:
     """Joint angles (phi1, phi2) [rad] of a 2R leg reaching (x, y) on the ``elbow`` branch; ValueError if
     the point is out of reach."""
@@ -217,6 +195,11 @@ class FiveBarModel:
             ),
         )
         self.legs = tuple(RobotDynamics.from_urdf(u, gravity_m_s2=geo.gravity_m_s2) for u in self.leg_urdfs)
+        #: The legs' kinematics: leg 1 based at A = (0, 0), leg 2 at B = (base_separation_m, 0).
+        self.leg_chains = (
+            PlanarChain(geo.lengths[0:2]),
+            PlanarChain(geo.lengths[2:4], base_xy=(geo.base_separation_m, 0.0)),
+        )
         self._l = geo.lengths
         self._bx = geo.base_separation_m
 
@@ -224,14 +207,10 @@ class FiveBarModel:
     def _kin(
         self, q: Sequence[float], qd: Sequence[float] | None = None
     ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        ln, bx = self._l, self._bx
+        leg1, leg2 = self.leg_chains
         if qd is None:
-            k1 = leg_kinematics(0.0, ln[0], ln[1], q[0], q[1])
-            k2 = leg_kinematics(bx, ln[2], ln[3], q[2], q[3])
-        else:
-            k1 = leg_kinematics(0.0, ln[0], ln[1], q[0], q[1], qd[0], qd[1])
-            k2 = leg_kinematics(bx, ln[2], ln[3], q[2], q[3], qd[2], qd[3])
-        return k1, k2
+            return leg1.two_link_terms(q[0], q[1]), leg2.two_link_terms(q[2], q[3])
+        return leg1.two_link_terms(q[0], q[1], qd[0], qd[1]), leg2.two_link_terms(q[2], q[3], qd[2], qd[3])
 
     def closure(self, q: np.ndarray) -> np.ndarray:
         """Loop-closure residual tip1 - tip2 (2,) [m]."""
@@ -345,7 +324,7 @@ class FiveBarModel:
         for leg in (0, 1):
             i, j = 2 * leg, 2 * leg + 1
             if i in given and j in given:  # this leg is fully known: the other by its IK
-                x, y = leg_kinematics(bases[leg], ln[i], ln[j], given[i], given[j])[:2]
+                x, y = self.leg_chains[leg].two_link_terms(given[i], given[j])[:2]
                 o = 1 - leg
                 q = np.empty(4)
                 q[i], q[j] = given[i], given[j]

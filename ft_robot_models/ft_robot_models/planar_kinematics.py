@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from functools import reduce
+from itertools import accumulate
+from operator import add, mul
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -29,9 +32,9 @@ def _wrap(a: np.ndarray | float) -> np.ndarray | float:
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _rev_cumsum(a: np.ndarray) -> np.ndarray:
-    """Tail sums: out[j] = sum(a[j:])."""
-    return a[::-1].cumsum()[::-1]
+def _tail_sums(v: Sequence[float]) -> list[float]:
+    """out[j] = v[j] + ... + v[n-1], summed from the last entry."""
+    return list(accumulate(reversed(v)))[::-1]
 
 
 def inverse_3x3(m: np.ndarray) -> tuple[np.ndarray | None, float]:
@@ -62,7 +65,15 @@ def condition_estimate_3x3(m: np.ndarray) -> float:
 
 
 class PlanarChain:
-    """Planar serial chain of ``n`` revolute joints with link lengths ``lengths`` [m]."""
+    """Planar serial chain of ``n`` revolute joints with link lengths ``lengths`` [m].
+
+    The project's one planar kinematics: the serial arm, the five-bar's legs, the plants' tip pose, the
+    arm view and the planner use it. Closed form on Python floats (for a few links several times faster
+    than numpy's per-call overhead): link i has the absolute angle phi_i = base_angle + (q_0 + ... + q_i)
+    and the vector v_i = L_i (cos phi_i, sin phi_i); the tip is the base plus v_0, v_1, ... in that order;
+    column j of the position Jacobian is the tail sum v_j + ... + v_{n-1} (summed from the tip) turned by
+    +90 deg; Jdot qd = -sum_i (v_i W_i) W_i with the absolute rates W_i = qd_0 + ... + qd_i.
+    """
 
     def __init__(
         self, lengths: Sequence[float], base_xy: Sequence[float] = (0.0, 0.0), base_angle: float = 0.0
@@ -81,6 +92,8 @@ class PlanarChain:
         self.base_xy = base
         self.base_angle = float(base_angle)
         self.n = int(lengths_arr.size)
+        self._lengths = tuple(lengths_arr.tolist())
+        self._bx, self._by = base.tolist()
 
     def _check(self, name: str, v: ArrayLike) -> np.ndarray:
         arr = np.asarray(v, dtype=float)
@@ -90,48 +103,63 @@ class PlanarChain:
             raise ValueError(f"{name} must be finite, got {arr}")
         return arr
 
-    def _link_terms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Absolute link angles phi_i and L_i cos(phi_i), L_i sin(phi_i)."""
-        phi = self.base_angle + q.cumsum()
-        return phi, self.lengths * np.cos(phi), self.lengths * np.sin(phi)
+    # --- the closed form, on floats (unchecked) -------------------------------------------------
+    def _links(self, q: Sequence[float]) -> tuple[list[float], list[float], float]:
+        """(x and y components of every link vector v_i [m], the last link's angle phi [rad])."""
+        base = self.base_angle
+        phi = [base + total for total in accumulate(q)]
+        return ([length * math.cos(p) for length, p in zip(self._lengths, phi, strict=True)],
+                [length * math.sin(p) for length, p in zip(self._lengths, phi, strict=True)], phi[-1])
+
+    def _tip(self, lc: Sequence[float], ls: Sequence[float]) -> tuple[float, float]:
+        """The tip (x, y) [m]: the base plus the link vectors, base first."""
+        return reduce(add, lc, self._bx), reduce(add, ls, self._by)
+
+    def two_link_terms(
+        self, a1: float, a2: float, w1: float = 0.0, w2: float = 0.0
+    ) -> tuple[float, float, float, float, float, float, float, float]:
+        """The closed form of a two-link chain written out (the five-bar's legs; the plant's inner loop):
+        (x, y, J00, J01, J10, J11, ax, ay) = the tip [m], the position Jacobian [m/rad] and Jdot qd
+        = -sum_i (v_i W_i) W_i [m/s^2] at angles (a1, a2) [rad] and rates (w1, w2) [rad/s]. Floats,
+        unchecked; the tip and the Jacobian by the same operations in the same order as ``fk`` and
+        ``jacobian`` (tested bit for bit)."""
+        l1, l2 = self._lengths
+        base = self.base_angle
+        p1, p2 = base + a1, base + (a1 + a2)
+        c1, s1 = l1 * math.cos(p1), l1 * math.sin(p1)
+        c2, s2 = l2 * math.cos(p2), l2 * math.sin(p2)
+        w12 = w1 + w2
+        return (self._bx + c1 + c2, self._by + s1 + s2, -(s2 + s1), -s2, c2 + c1, c2,
+                -(c1 * w1 * w1) - c2 * w12 * w12, -(s1 * w1 * w1) - s2 * w12 * w12)
 
     # The underscored ``_fk``, ``_jacobian``, ``_jacobian_dot`` take checked float arrays (internal use).
     def _fk(self, q: np.ndarray) -> np.ndarray:
-        phi, lc, ls = self._link_terms(q)
-        return np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
+        lc, ls, phi = self._links(q.tolist())
+        return np.array([*self._tip(lc, ls), phi])
 
     def fk(self, q: ArrayLike) -> np.ndarray:
         """Tip pose (x, y, phi), shape (3,)."""
         return self._fk(self._check("q", q))
 
-    def joint_positions(self, q: ArrayLike) -> np.ndarray:
-        """World (x, y) of the base, of each further joint and of the tip, shape (n+1, 2)."""
-        q = self._check("q", q)
-        _, lc, ls = self._link_terms(q)
-        out = np.empty((self.n + 1, 2))
-        out[0] = self.base_xy
-        out[1:, 0] = self.base_xy[0] + np.cumsum(lc)
-        out[1:, 1] = self.base_xy[1] + np.cumsum(ls)
-        return out
+    def joint_positions(self, q: ArrayLike, *, validate: bool = True) -> np.ndarray:
+        """World (x, y) of the base, of each further joint and of the tip, shape (n+1, 2).
+        ``validate=False``: ``q`` is a list of n floats, unchecked."""
+        lc, ls, _ = self._links(self._check("q", q).tolist() if validate else q)
+        return np.array([list(accumulate(lc, initial=self._bx)), list(accumulate(ls, initial=self._by))]).T
 
     def _jacobian(self, q: np.ndarray) -> np.ndarray:
-        _, lc, ls = self._link_terms(q)
-        jac = np.ones((3, self.n))
-        jac[0] = -_rev_cumsum(ls)
-        jac[1] = _rev_cumsum(lc)
-        return jac
+        lc, ls, _ = self._links(q.tolist())
+        return np.array([[-t for t in _tail_sums(ls)], _tail_sums(lc), [1.0] * self.n])
 
     def jacobian(self, q: ArrayLike) -> np.ndarray:
         """d(x, y, phi)/dq, shape (3, n)."""
         return self._jacobian(self._check("q", q))
 
     def _jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        _, lc, ls = self._link_terms(q)
-        w = qd.cumsum()  # absolute link angular velocities
-        jd = np.zeros((3, self.n))
-        jd[0] = -_rev_cumsum(lc * w)
-        jd[1] = -_rev_cumsum(ls * w)
-        return jd
+        lc, ls, _ = self._links(q.tolist())
+        w = list(accumulate(qd.tolist()))  # absolute link angular velocities
+        return np.array([[-t for t in _tail_sums(list(map(mul, lc, w)))],
+                         [-t for t in _tail_sums(list(map(mul, ls, w)))], [0.0] * self.n])
 
     def jacobian_dot(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Time derivative of the Jacobian along joint velocity ``qd`` [rad/s], shape (3, n)."""
@@ -140,7 +168,8 @@ class PlanarChain:
     def ee_derivatives(
         self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, validate: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Tip (pose, vel, acc): vel = J qd, acc = J qdd + Jdot qd, each shape (3,).
+        """Tip (pose, vel, acc): vel = J qd = sum_i W_i v_i turned by +90 deg, acc = J qdd + Jdot qd,
+        each shape (3,). The sums over the links are numpy dot products.
 
         ``validate=False`` skips the shape and finiteness checks, for callers whose inputs are float
         arrays of shape (n,) by construction (the planner's nominal motion).
@@ -149,11 +178,12 @@ class PlanarChain:
             q = self._check("q", q)
             qd = self._check("qd", qd)
             qdd = self._check("qdd", qdd)
-        phi, lc, ls = self._link_terms(q)
+        lcl, lsl, phi = self._links(q.tolist())
+        lc, ls = np.array(lcl), np.array(lsl)
         w = qd.cumsum()
         al = qdd.cumsum()
         w2 = w * w
-        pose = np.array([self.base_xy[0] + lc.sum(), self.base_xy[1] + ls.sum(), phi[-1]])
+        pose = np.array([*self._tip(lcl, lsl), phi])
         vel = np.array([-(ls @ w), lc @ w, w[-1]])
         acc = np.array([-(lc @ w2) - ls @ al, -(ls @ w2) + lc @ al, al[-1]])
         return pose, vel, acc

@@ -1,16 +1,19 @@
 """Rigid-body dynamics of a planar chain, by Pinocchio.
 
 ``RobotDynamics`` wraps one Pinocchio model and its data. Joint order is the URDF's; all vectors
-are in joint space: q [rad], qd [rad/s], qdd [rad/s^2], tau [N m]. Poses are of the tip frame in the
-world frame as (x [m], y [m], phi [rad]) with phi measured from the world +x axis.
+are in joint space: q [rad], qd [rad/s], qdd [rad/s^2], tau [N m]. The chain's kinematics are
+``planar_chain()`` (``PlanarChain``, read from the model's joint placements).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
 import pinocchio as pin
+
+from ft_robot_models.planar_kinematics import PlanarChain
 
 GRAVITY_M_S2 = 9.81
 
@@ -76,11 +79,21 @@ class RobotDynamics:
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
     # --- kinematics -------------------------------------------------------------------------
-    def tip_pose(self, q: np.ndarray) -> np.ndarray:
-        """(x, y, phi) of the tip frame in the world."""
-        pin.forwardKinematics(self.model, self.data, q)
-        h = pin.updateFramePlacement(self.model, self.data, self._tip_id).homogeneous  # only the tip frame
-        return np.array((h[0, 3], h[1, 3], np.arctan2(h[1, 0], h[0, 0])))
+    def planar_chain(self) -> PlanarChain:
+        """The chain's kinematics read from the model: the base at joint 1's placement, link i from joint
+        i to the next joint (the last one to the tip frame), each along its own +x, as
+        ``urdf.planar_chain_urdf`` writes them. ValueError if the model is not such a chain."""
+        m = self.model
+        tip = m.frames[self._tip_id]
+        links = [m.jointPlacements[i] for i in range(2, m.njoints)] + [tip.placement]
+        straight = all(p.translation[0] > 0.0 and not p.translation[1:].any()
+                       and np.array_equal(p.rotation, np.eye(3)) for p in links)
+        if tip.parentJoint != m.njoints - 1 or not straight:
+            raise ValueError(f"{self.tip_frame}: the model is not a planar chain of links along +x")
+        base = m.jointPlacements[1]
+        rot = base.rotation
+        return PlanarChain([float(p.translation[0]) for p in links], base.translation[:2],
+                           math.atan2(rot[1, 0], rot[0, 0]))
 
     # --- reduction --------------------------------------------------------------------------
     def reduced(self, locked: Mapping[int, float]) -> RobotDynamics:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -36,6 +37,7 @@ from ft_msgs_py.marker_cdr import (
     encode_marker_array,
 )
 from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_robot_models.planar_kinematics import PlanarChain
 
 #: Frames per second of sim time (markers in the log and on the live topic).
 MARKER_RATE_HZ = 30.0
@@ -89,20 +91,17 @@ class ArmGeometry:
         """The joint indices of chain ``c``, base first."""
         return tuple(j for j, (cc, _) in enumerate(self.joint_chain) if cc == c)
 
+    @cached_property
+    def chains(self) -> tuple[PlanarChain, ...]:
+        """The kinematics of each chain."""
+        return tuple(PlanarChain(lengths, base) for base, lengths in zip(self.chain_bases, self.chain_lengths,
+                                                                          strict=True))
+
     def chain_points(self, q: Sequence[float]) -> list[np.ndarray]:
-        """Per chain its points (base, joints..., tip) [m], (len + 1, 2) each, for joint angles q [rad]."""
-        out = []
-        for c, (base, lengths) in enumerate(zip(self.chain_bases, self.chain_lengths, strict=True)):
-            x, y = base
-            angle = 0.0
-            pts = [(x, y)]
-            for length, j in zip(lengths, self.chain_joints(c), strict=True):
-                angle += float(q[j])
-                x += length * math.cos(angle)
-                y += length * math.sin(angle)
-                pts.append((x, y))
-            out.append(np.array(pts))
-        return out
+        """Per chain its points (base, joints..., tip) [m], (len + 1, 2) each, for joint angles q [rad]
+        (non-finite angles give non-finite points)."""
+        return [chain.joint_positions([float(q[j]) for j in self.chain_joints(c)], validate=False)
+                for c, chain in enumerate(self.chains)]
 
     def joint_points(self, chains: Sequence[np.ndarray]) -> np.ndarray:
         """(n, 2): where each joint sits [m]."""

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ft_robot_models.fivebar import FiveBarModel, leg_kinematics
+from ft_robot_models.fivebar import FiveBarModel
 from ft_robot_models.friction import COULOMB_SMOOTHING_RAD_S
 from ft_sim.actuators import ActuatorBank
 from ft_sim.joint_vectors import check_plant_timing, joint_vector
@@ -52,8 +52,7 @@ class FiveBarPlant:
         n = model.n
         check_plant_timing(n, dt_s, substeps, actuators)
         self.model = model
-        self._lengths = tuple(model.geometry.lengths)
-        self._bx = float(model.geometry.base_separation_m)
+        self._chains = model.leg_chains
         self.n = n
         self.joint_names = list(model.joint_names)
         self.dt_s = float(dt_s)
@@ -126,9 +125,8 @@ class FiveBarPlant:
     # --- dynamics -----------------------------------------------------------------------
     def _accel(self, q: list[float], qd: list[float], tau: list[float]) -> tuple[list[float], float, float]:
         """Constrained joint acceleration (4 floats) and the closure force (lx, ly) [N]."""
-        l0, l1, l2, l3 = self._lengths
-        bx = self._bx
         leg1, leg2 = self.model.legs
+        chain1, chain2 = self._chains
         qa = np.array(q)
         va = np.array(qd)
         m1 = pin.crba(leg1.model, leg1.data, qa[0:2])
@@ -139,8 +137,8 @@ class FiveBarPlant:
         h2 = pin.nonLinearEffects(leg2.model, leg2.data, qa[2:4], va[2:4]).tolist()
         f0, f1 = tau[0] - h1[0], tau[1] - h1[1]
         f2, f3 = tau[2] - h2[0], tau[3] - h2[1]
-        _, _, j00, j01, j10, j11, d1x, d1y = leg_kinematics(0.0, l0, l1, q[0], q[1], qd[0], qd[1])
-        _, _, k00, k01, k10, k11, d2x, d2y = leg_kinematics(bx, l2, l3, q[2], q[3], qd[2], qd[3])
+        _, _, j00, j01, j10, j11, d1x, d1y = chain1.two_link_terms(q[0], q[1], qd[0], qd[1])
+        _, _, k00, k01, k10, k11, d2x, d2y = chain2.two_link_terms(q[2], q[3], qd[2], qd[3])
         # leg inverses
         da = a11 * a22 - a12 * a12
         i11, i12, i22 = a22 / da, -a12 / da, a11 / da
@@ -177,11 +175,10 @@ class FiveBarPlant:
 
     def _project(self, q: list[float], qd: list[float]) -> tuple[list[float], list[float]]:
         """Minimum-norm projection of q onto c(q) = 0 (Newton) and of qd onto A qd = 0."""
-        l0, l1, l2, l3 = self._lengths
-        bx = self._bx
+        chain1, chain2 = self._chains
         for it in range(_PROJECTION_MAX_ITER + 1):
-            t1x, t1y, j00, j01, j10, j11, _, _ = leg_kinematics(0.0, l0, l1, q[0], q[1])
-            t2x, t2y, k00, k01, k10, k11, _, _ = leg_kinematics(bx, l2, l3, q[2], q[3])
+            t1x, t1y, j00, j01, j10, j11, _, _ = chain1.two_link_terms(q[0], q[1])
+            t2x, t2y, k00, k01, k10, k11, _, _ = chain2.two_link_terms(q[2], q[3])
             rx, ry = t1x - t2x, t1y - t2y
             a = (j00, j01, -k00, -k01)
             b = (j10, j11, -k10, -k11)

@@ -61,6 +61,7 @@ class SerialPlant:
         n = dynamics.n
         check_plant_timing(n, dt_s, substeps, actuators)
         self.dynamics = dynamics
+        self._chain = dynamics.planar_chain()
         self.n = n
         self.joint_names = list(dynamics.joint_names)
         self.dt_s = float(dt_s)
@@ -100,8 +101,11 @@ class SerialPlant:
         return h
 
     def tip_pose(self) -> np.ndarray:
-        """(x [m], y [m], phi [rad]) of the tip in the world, by the full robot's kinematics."""
-        return self.dynamics.tip_pose(self.q)
+        """(x [m], y [m], phi [rad]) of the tip in the world, by the full robot's kinematics; phi wrapped
+        to (-pi, pi]."""
+        pose = self._chain.fk(self.q)
+        pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
+        return pose
 
     def energy(self) -> float:
         """Kinetic + gravitational potential energy [J] of the current state."""

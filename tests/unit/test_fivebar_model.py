@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from pinocchio_frames import pinocchio_tip_pose
 
 from ft_robot_models.fivebar import (
     PAPER_Q0_ACTIVE_DEG,
@@ -66,8 +67,8 @@ def test_closed_form_kinematics_match_pinocchio(model: FiveBarModel) -> None:
     rng = np.random.default_rng(3)
     for _ in range(20):
         q = rng.uniform(-math.pi, math.pi, 4)
-        t1 = model.legs[0].tip_pose(q[:2])[:2]
-        t2 = model.legs[1].tip_pose(q[2:])[:2]
+        t1 = pinocchio_tip_pose(model.legs[0], q[:2])[:2]
+        t2 = pinocchio_tip_pose(model.legs[1], q[2:])[:2]
         np.testing.assert_allclose(model.ee_position(q), t1, atol=1e-14)
         np.testing.assert_allclose(model.closure(q), t1 - t2, atol=1e-14)
         np.testing.assert_allclose(model.tip_pose(q), [*t1, 0.0], atol=1e-14)
@@ -129,7 +130,7 @@ def test_active_sets_well_conditioned_along_the_path(model: FiveBarModel) -> Non
 def test_singular_active_set_is_reported(model: FiveBarModel) -> None:
     # leg 2 stretched (leg2_phi2 = 0): the set {leg1_phi1, leg1_phi2} leaves leg 2 as the passive pair
     q2 = np.array([math.radians(100.0), 0.0])
-    tip = model.legs[1].tip_pose(q2)[:2]
+    tip = pinocchio_tip_pose(model.legs[1], q2)[:2]
     q = model.ik(tip)
     q[2:] = q2
     assert np.linalg.norm(model.closure(q)) < 1e-12

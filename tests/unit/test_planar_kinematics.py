@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pinocchio_frames import pinocchio_tip_pose
 
 from ft_robot_models.planar_kinematics import IKError, LockedChain, PlanarChain
 
@@ -80,14 +81,46 @@ def test_agrees_with_pinocchio() -> None:
     rng = np.random.default_rng(5)
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, 4)
-        ref, ours = dyn.tip_pose(q), chain.fk(q)
+        ref, ours = pinocchio_tip_pose(dyn, q), chain.fk(q)
         np.testing.assert_allclose(ours[:2], ref[:2], atol=1e-12)
         assert np.angle(np.exp(1j * (ours[2] - ref[2]))) == pytest.approx(0.0, abs=1e-12)
         # the reduced Pinocchio model agrees with LockedChain too
         locked = {2: float(q[2])}
         free_q = np.delete(q, 2)
         np.testing.assert_allclose(LockedChain(chain, locked).fk(free_q)[:2],
-                                   dyn.reduced(locked).tip_pose(free_q)[:2], atol=1e-12)
+                                   pinocchio_tip_pose(dyn.reduced(locked), free_q)[:2], atol=1e-12)
+
+
+def test_robot_dynamics_reads_its_planar_chain() -> None:
+    from ft_robot_models.robot_model import RobotDynamics
+    from ft_robot_models.urdf import PlanarLink, planar_chain_urdf
+
+    lengths, base_xy, base_yaw = [1.0, 0.8, 0.6], (0.25, -0.4), 0.7
+    urdf = planar_chain_urdf("arm", [PlanarLink(length=ell, mass=0.5, izz=0.03) for ell in lengths],
+                             ["a", "b", "c"], (base_xy[0], base_xy[1], 0.0), base_yaw)
+    dyn = RobotDynamics.from_urdf(urdf)
+    chain = dyn.planar_chain()
+    assert chain.lengths.tolist() == lengths and chain.base_xy.tolist() == list(base_xy)
+    assert chain.base_angle == pytest.approx(base_yaw, abs=1e-15)
+    q = np.array([0.3, -1.1, 2.0])
+    np.testing.assert_allclose(chain.fk(q), PlanarChain(lengths, base_xy, base_yaw).fk(q), atol=1e-15)
+    with pytest.raises(ValueError, match="not a planar chain"):
+        dyn.reduced({1: 0.4}).planar_chain()  # the locked angle turns the next link: no longer along +x
+
+
+def test_two_link_terms_are_the_general_closed_form() -> None:
+    """The legs' written-out two-link form: the tip and the Jacobian bit for bit those of ``fk`` and
+    ``jacobian``; Jdot qd that of ``ee_derivatives`` at qdd = 0 to round-off (its sums are numpy dots)."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        chain = PlanarChain(rng.uniform(0.2, 1.5, 2), rng.uniform(-1.0, 1.0, 2), rng.uniform(-1.0, 1.0))
+        q, qd = rng.uniform(-4.0, 4.0, 2), 3.0 * rng.normal(size=2)
+        x, y, j00, j01, j10, j11, ax, ay = chain.two_link_terms(*q.tolist(), *qd.tolist())
+        pose, jac = chain.fk(q), chain.jacobian(q)
+        assert (x, y) == (pose[0], pose[1])
+        assert [[j00, j01], [j10, j11]] == jac[:2].tolist()
+        _, _, acc = chain.ee_derivatives(q, qd, np.zeros(2))
+        np.testing.assert_allclose([ax, ay], acc[:2], rtol=1e-12, atol=1e-12)
 
 
 def test_planar_chain_rejects_bad_input() -> None:

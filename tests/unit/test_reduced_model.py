@@ -8,6 +8,7 @@ model re-expresses the fixed joint's placement, so bitwise equality is not expec
 
 import numpy as np
 import pytest
+from pinocchio_frames import pinocchio_tip_pose
 
 from ft_robot_models.serial_robot import serial_dynamics
 
@@ -38,7 +39,7 @@ def test_reduced_equals_held_joint(j: int) -> None:
     assert _close(red.gravity(qf), full.gravity(q)[free])
     tau_f = rng.uniform(-10.0, 10.0, 3)
     assert _close(red.forward_dynamics(qf, qdf, tau_f), np.linalg.solve(m_ff, tau_f - h_f))
-    assert _close(red.tip_pose(qf), full.tip_pose(q))
+    assert _close(pinocchio_tip_pose(red, qf), pinocchio_tip_pose(full, q))
     assert red.kinetic_energy(qf, qdf) == pytest.approx(full.kinetic_energy(q, qd), rel=1e-12)
 
 

@@ -6,6 +6,7 @@ stated bounds elsewhere.
 
 import numpy as np
 import pytest
+from pinocchio_frames import pinocchio_tip_pose
 
 from ft_msgs_py.codes import ActuatorHealth
 from ft_robot_models.serial_robot import serial_dynamics, serial_urdf, shipped_serial_urdf
@@ -127,7 +128,7 @@ def test_locked_plant_integrates_reduced_robot() -> None:
     assert np.allclose(plant.q[[0, 1, 3]], q, atol=1e-12, rtol=0)
     assert np.allclose(plant.qd[[0, 1, 3]], qd, atol=1e-12, rtol=0)
     assert plant.q[2] == Q0[2] and plant.qd[2] == 0.0
-    assert np.array_equal(plant.tip_pose(), plant.dynamics.tip_pose(plant.q))
+    np.testing.assert_allclose(plant.tip_pose(), pinocchio_tip_pose(plant.dynamics, plant.q), rtol=0, atol=1e-14)
 
 
 def test_force_lock_keeps_free_joint_momentum() -> None:
@@ -207,4 +208,4 @@ def test_energy_and_tip_pose() -> None:
     plant = _plant()
     dyn = plant.dynamics
     assert plant.energy() == dyn.kinetic_energy(Q0, np.zeros(4)) + dyn.potential_energy(Q0)
-    assert np.array_equal(plant.tip_pose(), dyn.tip_pose(Q0))
+    np.testing.assert_allclose(plant.tip_pose(), pinocchio_tip_pose(dyn, Q0), rtol=0, atol=1e-14)
