@@ -399,10 +399,18 @@ class FiveBarModel:
         s, _ = self._velocity_map(_vec("q", q, 4), active)
         return s
 
-    def _velocity_map(self, q: np.ndarray, active: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-        """(S, A_p^-1) for the active pair."""
+    def passive_acceleration(self, q: np.ndarray, qd: np.ndarray, active: Sequence[int]) -> np.ndarray:
+        """Sdot qd_a (4,) [rad/s^2]: the joint acceleration at zero active acceleration, zero in the active
+        rows and -A_p^-1 Adot qd in the passive ones, so that qdd = S qdd_a + Sdot qd_a satisfies
+        A qdd = -Adot qd (``qd`` must satisfy A qd = 0). ValueError if the passive block of A is singular."""
+        return self._velocity_map(_vec("q", q, 4), active, _vec("qd", qd, 4))[1]
+
+    def _velocity_map(
+        self, q: np.ndarray, active: Sequence[int], qd: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(S, Sdot qd_a) for the active pair; Sdot qd_a is zero without ``qd``."""
         a, p = _check_pair(active)
-        k1, k2 = self._kin(q)
+        k1, k2 = self._kin(q, qd)
         cols = ((k1[2], k1[4]), (k1[3], k1[5]), (-k2[2], -k2[4]), (-k2[3], -k2[5]))  # columns of A
         (p00, p10), (p01, p11) = cols[p[0]], cols[p[1]]
         det = p00 * p11 - p01 * p10
@@ -417,7 +425,11 @@ class FiveBarModel:
             ax, ay = cols[j]
             s[p[0], c] = -(i00 * ax + i01 * ay)
             s[p[1], c] = -(i10 * ax + i11 * ay)
-        return s, np.array([[i00, i01], [i10, i11]])
+        sdot_qd = np.zeros(4)
+        if qd is not None:
+            adot_qd = np.array([k1[6] - k2[6], k1[7] - k2[7]])
+            sdot_qd[list(p)] = -np.array([[i00, i01], [i10, i11]]) @ adot_qd
+        return s, sdot_qd
 
     def active_set_condition(self, q: np.ndarray, active: Sequence[int]) -> float:
         """2-norm condition number of the passive (dependent-joint) block of A; inf if singular."""
@@ -481,10 +493,7 @@ class FiveBarModel:
             )
         q = _vec("q", q, 4)
         qd = _vec("qd", qd, 4)
-        s, ap_inv = self._velocity_map(q, controlled)
-        _, p = _check_pair(controlled)
-        c = np.zeros(4)
-        c[list(p)] = -ap_inv @ self.closure_jacobian_dot_qd(q, qd)  # Sdot qd_a
+        s, c = self._velocity_map(q, controlled, qd)  # c = Sdot qd_a
         m, h = self._leg_terms(q, qd)
         mc = s.T @ m @ s
         return 0.5 * (mc + mc.T), s.T @ (m @ c + h)

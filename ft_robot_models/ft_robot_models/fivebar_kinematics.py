@@ -50,11 +50,6 @@ def ik_derivatives(
     if abs(np.linalg.det(ja)) < 1e-12:
         raise ValueError(f"end-effector map is singular at q = {q} for the active set {tuple(active)}")
     qd = s @ np.linalg.solve(ja, vel)
-    # passive acceleration bias: A_p qdd_p = -A_a qdd_a - Adot qd
-    act = sorted(int(i) for i in active)
-    pas = [i for i in range(4) if i not in act]
-    amat = model.closure_jacobian(q)
-    c = np.zeros(4)
-    c[pas] = -np.linalg.solve(amat[:, pas], model.closure_jacobian_dot_qd(q, qd))
+    c = model.passive_acceleration(q, qd, active)  # Sdot qd_a
     qdd_a = np.linalg.solve(ja, acc - model.ee_jacobian_dot_qd(q, qd) - jac @ c)
     return q, qd, s @ qdd_a + c

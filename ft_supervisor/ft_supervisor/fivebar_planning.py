@@ -41,7 +41,6 @@ class FiveBarPlannerKinematics:
         self.active = tuple(sorted(pair))
         self._order = order  # trajectory order -> increasing joint order
         self._nominal = nominal
-        self._passive = [i for i in range(4) if i not in self.active]
         self._cache_tau: float | None = None
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._q_start = model.configuration_from_active(nominal.q_start[order], self.active)
@@ -73,10 +72,7 @@ class FiveBarPlannerKinematics:
         q = model.configuration_from_active(pa[o], self.active, self._q_start)
         s = model.dependent_velocity_map(q, self.active)
         qd = s @ va[o]
-        amat = model.closure_jacobian(q)
-        c = np.zeros(4)
-        c[self._passive] = -np.linalg.solve(amat[:, self._passive], model.closure_jacobian_dot_qd(q, qd))
-        qdd = s @ aa[o] + c
+        qdd = s @ aa[o] + model.passive_acceleration(q, qd, self.active)
         self._cache_tau, self._cache = tau, (q, qd, qdd)
         return q.copy(), qd.copy(), qdd.copy()
 

@@ -119,6 +119,22 @@ def test_velocity_map_spans_the_closure_null_space(model: FiveBarModel) -> None:
         np.testing.assert_array_equal(s[list(active)], np.eye(2))
 
 
+def test_passive_acceleration_is_sdot_qd(model: FiveBarModel) -> None:
+    """Sdot qd_a: zero in the active rows, A (Sdot qd_a) = -Adot qd, and the time derivative of S along
+    qd (central difference) applied to qd_a."""
+    rng = np.random.default_rng(4)
+    q = nominal_path(model, 11)[6]
+    for active in SETS + ((2, 3), (1, 3)):
+        qd_a = rng.normal(size=2)
+        qd = model.dependent_velocity_map(q, active) @ qd_a
+        c = model.passive_acceleration(q, qd, active)
+        assert c[list(active)].tolist() == [0.0, 0.0]
+        np.testing.assert_allclose(model.closure_jacobian(q) @ c, -model.closure_jacobian_dot_qd(q, qd), atol=1e-13)
+        h = 1e-6
+        s_dot = (model.dependent_velocity_map(q + h * qd, active) - model.dependent_velocity_map(q - h * qd, active))
+        np.testing.assert_allclose(c, s_dot / (2 * h) @ qd_a, atol=1e-7)
+
+
 def test_active_sets_well_conditioned_along_the_path(model: FiveBarModel) -> None:
     conds = np.array([[model.active_set_condition(q, a) for a in SETS] for q in nominal_path(model)])
     assert np.isfinite(conds).all()
