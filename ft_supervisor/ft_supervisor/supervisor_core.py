@@ -313,9 +313,7 @@ def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
                                       Strategy.from_name(rec["strategy"]), int(round(rec["emergency_s"] / dt)),
                                       int(round(rec["recovery_s"] / dt)), dt, scenario["trajectory"]["duration_s"])
     if robot["kind"] == "fivebar":
-        from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
-
-        model = build_manipulator(robot)
+        model = kinematics.model  # the planner kinematics' five-bar (the true geometry): one model
     return SupervisorCore(
         names,
         dt,
