@@ -32,6 +32,17 @@ def _wrap(a: np.ndarray | float) -> np.ndarray | float:
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def _checked(name: str, v: ArrayLike, n: int) -> np.ndarray:
+    """``v`` as a float array of shape (n,); ValueError naming ``name`` if the shape is wrong or a value is
+    not finite."""
+    arr = np.asarray(v, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
+
+
 def _tail_sums(v: Sequence[float]) -> list[float]:
     """out[j] = v[j] + ... + v[n-1], summed from the last entry."""
     return list(accumulate(reversed(v)))[::-1]
@@ -96,12 +107,7 @@ class PlanarChain:
         self._bx, self._by = base.tolist()
 
     def _check(self, name: str, v: ArrayLike) -> np.ndarray:
-        arr = np.asarray(v, dtype=float)
-        if arr.shape != (self.n,):
-            raise ValueError(f"{name} must have shape ({self.n},), got {arr.shape}")
-        if not np.isfinite(arr).all():
-            raise ValueError(f"{name} must be finite, got {arr}")
-        return arr
+        return _checked(name, v, self.n)
 
     # --- the closed form, on floats (unchecked) -------------------------------------------------
     def _links(self, q: Sequence[float]) -> tuple[list[float], list[float], float]:
@@ -227,12 +233,7 @@ class LockedChain:
         self._scale = float(chain.lengths.sum())  # [m]
 
     def _check(self, name: str, v: ArrayLike) -> np.ndarray:
-        arr = np.asarray(v, dtype=float)
-        if arr.shape != (self.nf,):
-            raise ValueError(f"{name} must have shape ({self.nf},), got {arr.shape}")
-        if not np.isfinite(arr).all():
-            raise ValueError(f"{name} must be finite, got {arr}")
-        return arr
+        return _checked(name, v, self.nf)
 
     # The underscored ``_full``, ``_fk``, ``_jacobian``, ``_jacobian_dot`` take checked arrays.
     def _full(self, qf: np.ndarray) -> np.ndarray:
