@@ -125,6 +125,7 @@ def test_run_parameter_files(tmp_path: Path) -> None:
         graph_runner.write_params(tmp_path, tmp_path / "s.yaml", nodes, mcap_path=None, timing_file=tmp_path)
 
 
+@pytest.mark.graph
 def test_every_declared_parameter_is_in_the_shipped_file(tmp_path: Path, domain_id: int) -> None:
     """Build the five nodes in one context from the run's files: no parameter is undocumented."""
     from ft_bringup.composed import build_nodes
@@ -174,6 +175,7 @@ def _teardown(context: Any, built: list[node_common.GraphNode]) -> None:
     context.try_shutdown()
 
 
+@pytest.mark.graph
 def test_composed_nodes_over_dds_share_one_clock_subscription(tmp_path: Path, domain_id: int) -> None:
     """Without the bus one TimeSource drives every node's clock: /clock has two subscriptions (that
     TimeSource and the recorder's), and each node's clock follows a published /clock."""
@@ -201,6 +203,7 @@ def test_composed_nodes_over_dds_share_one_clock_subscription(tmp_path: Path, do
         _teardown(context, built)
 
 
+@pytest.mark.graph
 def test_composed_nodes_on_the_bus_have_no_dds_subscriptions_and_follow_the_simulators_clock(
         tmp_path: Path, domain_id: int) -> None:
     """Intra-process: the contract topics have no DDS subscription in the process (so nothing comes
@@ -229,6 +232,7 @@ def test_composed_nodes_on_the_bus_have_no_dds_subscriptions_and_follow_the_simu
         _teardown(context, built)
 
 
+@pytest.mark.graph
 def test_bus_publisher_copies_to_dds_only_for_an_outside_subscriber(tmp_path: Path, domain_id: int) -> None:
     """rclcpp's intra-process rule: the bus's publisher writes to DDS only while an outside
     subscription is matched, and that subscriber gets the same bytes as the in-process ones."""
@@ -403,6 +407,7 @@ def test_node_exits_zero_on_signal(node: str, sig: int, node_files: dict[str, Pa
         assert bag_info(node_files["all"].parent.parent / "run.mcap") is not None
 
 
+@pytest.mark.graph
 def test_node_with_a_bad_parameter_says_which(tmp_path: Path, domain_id: int) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump({T.PLANNER_NODE: {"ros__parameters": {"scenario_file": ""}}}))
@@ -455,6 +460,7 @@ def test_read_only_records_make_a_change_to_a_shared_record_raise() -> None:
     assert sample.position[0] == 0.0 and tau[0] == 1.0
 
 
+@pytest.mark.graph
 def test_in_process_subscribers_read_the_published_record(tmp_path: Path, domain_id: int) -> None:
     """Composed: a node's subscribers in the process take the record the publisher serialized
     (rclcpp's intra-process rule: the message object, not its bytes); bytes published without one
@@ -483,6 +489,7 @@ def test_in_process_subscribers_read_the_published_record(tmp_path: Path, domain
         _teardown(context, built)
 
 
+@pytest.mark.graph
 def test_composed_process_has_a_help_and_refuses_unknown_flags() -> None:
     from ft_bringup import composed
 

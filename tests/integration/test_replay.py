@@ -162,6 +162,7 @@ def test_loop_repeats_until_sigint(domain_id: int, log_path: Path) -> None:
     assert got == (js * (len(got) // len(js) + 1))[: len(got)]
 
 
+@pytest.mark.graph
 def test_player_publishers_follow_topics_and_clock(log_path: Path) -> None:
     from rclpy.node import Node
 

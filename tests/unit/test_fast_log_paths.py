@@ -325,3 +325,34 @@ def test_step_rows_write_the_messages_of_the_message_by_message_path(tmp_path: P
     rows = list(read_messages(tmp_path / "rows.mcap"))
     assert len(rows) == 1 + 1200 * 7 + 13 + 30 + 1
     assert rows == list(read_messages(tmp_path / "messages.mcap"))
+
+
+def test_another_mcap_version_writes_the_same_records_through_the_librarys_writer(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On an mcap version ``FastMessageWriter`` does not mirror, BagWriter takes the library's Writer
+    (``LibraryBlockWriter``): a run's log holds the same records."""
+    from ft_bringup.bag import fast_mcap
+    from ft_bringup.bag.fast_scan import scan_payloads
+    from ft_bringup.direct_runner import simulate
+    from ft_msgs_py import topics as T
+    from ft_msgs_py.scenario import load_scenario
+
+    monkeypatch.setenv("FT_TWIN_CACHE", "off")
+    scenario = load_scenario("serial_paper_gain1", ["run.duration_s=1.2", "faults.0.time_s=0.5"])
+    assert fast_mcap.block_writer_class() is FastMessageWriter
+    simulate(scenario, tmp_path / "fast.mcap")
+    monkeypatch.setattr(fast_mcap, "SUPPORTED_MCAP_VERSIONS", ())
+    assert fast_mcap.block_writer_class() is fast_mcap.LibraryBlockWriter
+    with pytest.raises(RuntimeError, match="use mcap.writer.Writer"):
+        FastMessageWriter(io.BytesIO())
+    simulate(scenario, tmp_path / "library.mcap")
+    fast, library = scan_payloads(tmp_path / "fast.mcap"), scan_payloads(tmp_path / "library.mcap")
+    assert fast.has_footer and library.has_footer and fast.topics == library.topics
+    assert fast.attachments == library.attachments and fast.attachments
+    # events and diagnostics differ from run to run (RUN_END's wall time, rclpy's uninitialized padding)
+    varying = {c for c, t in fast.topics.items() if t in (T.EVENTS, T.DIAGNOSTICS)}
+    for channel in fast.topics:
+        if channel not in varying:
+            assert fast.messages.get(channel) == library.messages.get(channel), fast.topics[channel]
+    for channel in varying:
+        assert len(fast.messages[channel]) == len(library.messages[channel]) > 2, fast.topics[channel]

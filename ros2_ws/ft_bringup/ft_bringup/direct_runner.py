@@ -22,6 +22,7 @@ import numpy as np
 
 from ft_bringup.run_log import StepRows, StepWriter, open_run_log
 from ft_bringup.run_record import RunRecord
+from ft_bringup.summary_inputs import SummaryInputs, log_summary_inputs
 from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
@@ -52,13 +53,15 @@ class SimulationArrays:
     mode: np.ndarray | None = None
     desired: np.ndarray | None = None
     events: list[dict[str, Any]] | None = None
+    summary_inputs: SummaryInputs | None = None  # what its log carries for the summary (with a log)
 
     def record(self, scenario: Mapping[str, Any], log_path: str | Path | None = None) -> RunRecord:
         """The run as ``load_run`` reads it from its log (the same summary; ``test_fast_report``)."""
         run_end = self.events[-1] if self.events else {}
         return RunRecord(Path(log_path or ""), dict(scenario), float(scenario["run"]["dt_s"]), self.time_s,
                          self.position, self.velocity, self.effort, self.command, self.ee_pose, self.mode,
-                         self.desired, list(self.events or []), complete=True, run_info=run_end)
+                         self.desired, list(self.events or []), complete=True, run_info=run_end,
+                         summary_inputs=self.summary_inputs)
 
 
 def _as_logged(event: dict[str, Any]) -> dict[str, Any]:
@@ -144,14 +147,17 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         events_all.append(_as_logged(run_end))
         if step_writer is not None:
             step_writer.write_event(run_end)
+        result = SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason, out_v, out_m,
+                                  out_d, events_all)
+        if writer is not None:  # the log carries what its summary needs beyond its messages
+            result.summary_inputs = log_summary_inputs(writer, result.record(scenario, log_path))
     finally:
         gc.unfreeze()
         if writer is not None:
             if not writer.closed:
                 step_writer.flush()
             writer.close()
-    return SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason, out_v, out_m, out_d,
-                            events_all)
+    return result
 
 
 def stderr_progress(label: str) -> Progress:

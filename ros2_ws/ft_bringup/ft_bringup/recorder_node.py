@@ -13,7 +13,9 @@ recorder behind the lockstep loses nothing; the offered QoS written into the cha
 publisher's contract profile.
 Messages of one log time are appended together (``BATCH_MAX``, at the latest every tick of 10 ms).
 On SIGINT/SIGTERM the node keeps draining until no message arrived for ``drain_idle_s`` (at most
-``drain_max_s``), then closes the file (summary, footer, rosbag2 metadata).
+``drain_max_s``), then attaches what the run's summary needs beyond its messages (a whole run only:
+``ft_bringup.summary_inputs``, from the log so far) and closes the file (summary, footer, rosbag2
+metadata).
 
 What it lost is in the log itself: at close it adds the MCAP metadata record ``ft_recorder``
 (``recorder_accounting``): ``steps`` (the distinct step stamps it saw on ``/clock``,
@@ -104,6 +106,8 @@ class RecorderNode(node_common.GraphNode):
 
             scenario = load_scenario(scenario_file, [])
         extra = {"recorder": name} if scenario is None else scenario_metadata(scenario)
+        self.scenario = scenario
+        self._inputs_logged = False
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         specs = [TopicSpec(t.topic, t.type_name, qos_from_rclpy(t.qos)) for t in topics]
         self.writer = BagWriter(path, specs, metadata_extra=extra)
@@ -174,7 +178,29 @@ class RecorderNode(node_common.GraphNode):
         self.flush()
         if self.writer.closed or since_stop_s >= self.drain_max_s:
             return False
-        return time.monotonic() - self.last_message_wall < self.drain_idle_s
+        if time.monotonic() - self.last_message_wall < self.drain_idle_s:
+            return True
+        self.log_summary_inputs()
+        return False
+
+    def log_summary_inputs(self) -> None:
+        """Once, when the drain ends: what the run's summary needs beyond its messages, computed from the
+        log written so far (``ft_bringup.summary_inputs``), attached to it. Only for a whole run of a
+        known scenario; otherwise (or if it fails: said on stderr) ``ft report`` computes it."""
+        if self._inputs_logged or self.scenario is None or self.writer.closed:
+            return
+        self._inputs_logged = True
+        try:
+            from ft_bringup.run_record import load_run
+            from ft_bringup.summary_inputs import log_summary_inputs
+
+            self.writer.sync()  # every message so far in closed chunks, on disk
+            rec = load_run(self.writer.path)
+            if rec.time_s.shape[0] == int(round(rec.scenario["run"]["duration_s"] / rec.dt_s)) + 1:
+                log_summary_inputs(self.writer, rec)
+        except Exception as exc:  # noqa: BLE001 -- the log itself must still be closed
+            print(f"[{self.get_name()}] the summary's inputs were not logged ({type(exc).__name__}: {exc}); "
+                  "ft report computes them", file=sys.stderr, flush=True)
 
     def close(self) -> None:
         self.flush()

@@ -29,7 +29,9 @@ def write_run_outputs(out_dir: str | Path, scenario: Mapping[str, Any] | None = 
                       log_path: str | Path | None = None, record: RunRecord | None = None) -> dict[str, Any]:
     """Write summary.json, scenario.yaml and figures/ into ``out_dir`` from ``record`` (the run's own
     arrays) or else its run.mcap (or ``log_path``); returns the summary. ``scenario`` defaults to the
-    one embedded in the log; runner and wall time to the log's RUN_END event when the log has one."""
+    one embedded in the log; runner and wall time to the log's RUN_END event when the log has one.
+    What the summary needs beyond the messages comes from the log (``summary_inputs``); a log without
+    it (written before logs carried it) has it recomputed, said in one line on stderr."""
     from ft_bringup.run_record import load_run  # noqa: PLC0415
     from ft_bringup.summary import compute_summary  # noqa: PLC0415
 
@@ -39,7 +41,13 @@ def write_run_outputs(out_dir: str | Path, scenario: Mapping[str, Any] | None = 
     if wall_time_s is None and "wall_time_s" in rec.run_info:
         wall_time_s = float(rec.run_info["wall_time_s"])
     runner = runner or rec.run_info.get("runner", "unknown")
+    logged = rec.summary_inputs
     summary = compute_summary(rec, wall_time_s, runner)
+    if record is None and rec.summary_inputs is not logged:  # an old log: say what was recomputed
+        why = "the log carries none" if logged is None else "the log's do not match its messages"
+        twin = " and the fault-free twin (a simulation)" if rec.summary_inputs.twin_rows else ""
+        print(f"{rec.path}: the summary's inputs: {why}: the reference path{twin} recomputed from its scenario",
+              file=sys.stderr)
     dump_scenario(scenario if scenario is not None else rec.scenario, out / "scenario.yaml")
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if figures:

@@ -18,6 +18,7 @@ from ft_bringup import log_arrays as la
 from ft_bringup.bag.fast_scan import scan_payloads
 from ft_bringup.bag.writer import EXTRA_METADATA_NAME
 from ft_bringup.run_log import SCENARIO_KEY
+from ft_bringup.summary_inputs import ATTACHMENT_NAME, SummaryInputs, from_attachment
 from ft_msgs_py import topics as T
 from ft_msgs_py.foreign import STEP_DIGITS
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
@@ -53,6 +54,8 @@ class RunRecord:
     run_info: dict[str, Any] = field(default_factory=dict)  # the RUN_END event (runner, wall_time_s), if logged
     damage: str | None = None  # what the log is missing (``log_damage``), None if nothing
     clock_count: int = -1  # /clock messages in the log (-1: not counted)
+    #: what the summary needs beyond the messages (the log's attachment, or computed by the summary)
+    summary_inputs: SummaryInputs | None = None
 
     @property
     def n(self) -> int:
@@ -134,7 +137,8 @@ def load_run(path: str | Path) -> RunRecord:
                      events, complete=count == expected and scanned.has_footer,
                      run_info=next((e for e in events if e.get("event") == "RUN_END"), {}),
                      damage=describe_damage(scanned, count, expected),
-                     clock_count=len(scanned.by_topic(T.CLOCK)))
+                     clock_count=len(scanned.by_topic(T.CLOCK)),
+                     summary_inputs=from_attachment(scanned.attachments.get(ATTACHMENT_NAME)))
 
 
 def _last_of_each(keys: np.ndarray) -> np.ndarray:

@@ -19,6 +19,8 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
 - ``internal_shock_nm``: per joint, the peak |effort(t) - effort_nominal(t)| over stages I and II of
   every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
   faults (None for failed joints; all None without failures).
+- The path at tau and the fault-free twin come from the log when it carries them
+  (``summary_inputs``), else they are computed (planner, ``twin_cache``): the same numbers.
 - ``ee_rms_error_after_recovery_m``: RMS of |p - path(tau)| after the last cycle's recovery (whole run
   if no failure; null if the last cycle never recovered).
 - ``final_ee_error_m``: |p(T) - path(tau(T))| at the end of the run (the path's end point when the run
@@ -36,11 +38,12 @@ from typing import Any
 
 import numpy as np
 
+from ft_bringup import summary_inputs
 from ft_bringup.detection_scores import score
 from ft_bringup.recovery_summary import recovery_summary
 from ft_bringup.run_integrity import integrity_summary
 from ft_bringup.run_record import RunRecord
-from ft_supervisor.planner_core import build_planner_core
+from ft_bringup.summary_inputs import SummaryInputs
 
 
 def failure_timeline(rec: RunRecord) -> list[dict[str, Any]]:
@@ -92,19 +95,34 @@ def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.nd
 
 
 def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
-    """Path pose at each path time; each distinct time computed once (a held or stopped reference
-    repeats one time over many steps)."""
-    planner = build_planner_core(rec.scenario)
+    """Path pose at each path time: the log's (``summary_inputs``) if it holds these times, else the
+    planner's, each distinct time computed once (a held or stopped reference repeats one time)."""
+    if rec.summary_inputs is not None:
+        ref = rec.summary_inputs.reference_path(tau)
+        if ref is not None:
+            return ref
     times, where = np.unique(tau, return_inverse=True)
-    return np.array([planner.path(float(x))[0] for x in times])[where.reshape(-1)]
+    return summary_inputs.path_poses(rec.scenario, times)[where.reshape(-1)]
 
 
-def nominal_twin_effort(scenario: dict[str, Any]) -> np.ndarray:
-    """Applied torque of the same scenario without faults (the 'no-failure torque'), computed once per
-    twin scenario and reused (``twin_cache``)."""
-    from ft_bringup.twin_cache import twin_effort  # noqa: PLC0415
+def summary_inputs_of(rec: RunRecord) -> SummaryInputs:
+    """What the summary of ``rec`` needs beyond its messages (``summary_inputs``): the path at its
+    path times, the fault-free twin over its failures' stages I and II. Computed (planner, twin)."""
+    timeline = failure_timeline(rec)
+    return summary_inputs.compute(rec, timeline, reference_path_time(rec, timeline))
 
-    return twin_effort(scenario)
+
+def _inputs(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> SummaryInputs:
+    """``rec.summary_inputs`` (from its log) if they cover this run, else computed; kept in the record."""
+    got = rec.summary_inputs
+    if got is not None and got.reference_path(tau) is not None:
+        if not timeline:
+            return got
+        rows = min(got.twin_rows, rec.effort.shape[0])
+        if got.twin_effort_at(np.flatnonzero(summary_inputs.shock_window(rec.time_s, timeline, rows))) is not None:
+            return got
+    rec.summary_inputs = summary_inputs.compute(rec, timeline, tau)
+    return rec.summary_inputs
 
 
 def _round(x: float | None, nd: int = 9) -> float | None:
@@ -119,7 +137,8 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     names = s["robot"]["joint_names"]
     timeline = failure_timeline(rec)
     tau = reference_path_time(rec, timeline)
-    ref = reference_path(rec, tau)
+    inputs = _inputs(rec, timeline, tau)
+    ref = inputs.reference_path(tau)
     err = np.linalg.norm(rec.ee_pose[:, :2] - ref[:, :2], axis=1)
     t = rec.time_s
     first_fail = timeline[0]["failure"] if timeline else 0.0
@@ -131,17 +150,12 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
     final = float(err[-1])
     shock: dict[str, float | None] = {j: None for j in names}
     if timeline:
-        nominal = nominal_twin_effort(s)
-        m = min(nominal.shape[0], rec.effort.shape[0])
-        dev = np.abs(rec.effort[:m] - nominal[:m])
+        window = np.flatnonzero(summary_inputs.shock_window(t, timeline, min(inputs.twin_rows, rec.effort.shape[0])))
+        dev = np.abs(rec.effort[window] - inputs.twin_effort_at(window))
         failed = {f["joint"] for f in timeline}  # full and partial
-        window = np.zeros(m, dtype=bool)
-        for f in timeline:
-            end = f["emergency_end"] if f["emergency_end"] is not None else t[-1]
-            window |= (t[:m] >= f["failure"]) & (t[:m] <= end)
         for i, j in enumerate(names):
-            if j not in failed and np.any(window):
-                shock[j] = _round(float(np.max(dev[window, i])), 6)
+            if j not in failed and window.size:
+                shock[j] = _round(float(np.max(dev[:, i])), 6)
     safe = [e for e in rec.events if e.get("event") == "SAFE_STOP"]
     max_tau = {j: _round(float(np.nanmax(np.abs(rec.effort[:, i]))), 6) for i, j in enumerate(names)}
     tol = s["success"]

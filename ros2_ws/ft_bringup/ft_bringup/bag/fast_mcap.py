@@ -4,8 +4,13 @@ The library writes a Message record field by field (a dataclass, eight ``struct.
 seek back for the length); at seven messages a 1 kHz step that is most of the run log's cost. Here
 the record's head is one ``struct.pack`` and the statistics, the chunk's time range and its message
 index are updated as the library does (``mcap`` 1.6.0, pinned: the subclass reads the writer's
-private chunk builder and statistics and refuses other versions). ``test_bag_writer`` checks that a
-file written this way equals, byte for byte, one written by the library.
+private chunk builder and statistics and refuses other versions). ``test_fast_log_paths`` checks that
+a file written this way equals, byte for byte, one written by the library.
+
+Measured on its own (``benchmarks/fast_mcap.py``; docs/DECISIONS.md, "bag.fast_mcap measured on its own"): it saves about
+0.6 s of a 10 s run's log (written in blocks, 2 us a message against 10), so it is kept. On another
+mcap version ``block_writer_class`` gives ``LibraryBlockWriter`` instead: the library's own Writer,
+its public ``add_message`` for each record of a block (the same records, slower), never a refusal.
 """
 
 from __future__ import annotations
@@ -138,3 +143,27 @@ class FastMessageWriter(Writer):
             if start + run * size > chunk_size:
                 self._Writer__finalize_chunk()
             i += run
+
+class LibraryBlockWriter(Writer):
+    """The library's Writer with ``add_message_block`` through its public ``add_message``: each record
+    of the block split back into a message (the same records; a chunk may close inside a block)."""
+
+    def add_message_block(self, block: bytes, log_time: int, records: Sequence[tuple[int, int]]) -> None:
+        view = memoryview(block)
+        for channel_id, offset in records:
+            _, length, _, sequence, log, publish = MESSAGE_HEAD.unpack_from(block, offset)
+            start = offset + MESSAGE_HEAD.size
+            self.add_message(channel_id, log, bytes(view[start:start + length - _MESSAGE_FIXED_LEN]), publish,
+                             sequence)
+
+    def add_message_blocks(self, blocks: memoryview, size: int, log_times: Sequence[int],
+                           records: Sequence[tuple[int, int]]) -> None:
+        if len(blocks) != len(log_times) * size:
+            raise ValueError(f"add_message_blocks: {len(blocks)} bytes for {len(log_times)} blocks of {size}")
+        for i, log_time in enumerate(log_times):
+            self.add_message_block(blocks[i * size:(i + 1) * size], log_time, records)
+
+
+def block_writer_class() -> type[Writer]:
+    """``FastMessageWriter`` on the mcap version it mirrors, else ``LibraryBlockWriter``."""
+    return FastMessageWriter if mcap.__version__ in SUPPORTED_MCAP_VERSIONS else LibraryBlockWriter

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 MAGIC = b"\x89MCAP0\r\n"
-_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_METADATA = 1, 2, 3, 4, 5, 6, 12
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_ATTACHMENT, _OP_METADATA = (
+    1, 2, 3, 4, 5, 6, 9, 12)
 _HEAD = struct.Struct("<BQ")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _CHUNK_HEAD = struct.Struct("<QQQI")
@@ -34,6 +35,7 @@ class Payloads:
     schema_names: dict[int, str] = field(default_factory=dict)
     messages: dict[int, list[bytes]] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)  # name -> data (CRC checked)
     has_footer: bool = False
     truncated: bool = False
     error: str | None = None
@@ -116,6 +118,16 @@ def _records(out: Payloads, buf: bytes, pos: int, end: int, in_chunk: bool) -> N
         elif op == _OP_METADATA:
             name, p = _string(buf, body)
             out.metadata[name], _ = _string_map(buf, p)
+        elif op == _OP_ATTACHMENT and not in_chunk:
+            name, p = _string(buf, body + 16)
+            _, p = _string(buf, p)  # media type
+            (n,) = _U64.unpack_from(buf, p)
+            if p + 8 + n + 4 > nxt:
+                raise ValueError("attachment data past the end of its record")
+            (crc,) = _U32.unpack_from(buf, p + 8 + n)
+            if crc and zlib.crc32(buf[body:p + 8 + n]) != crc:
+                raise ValueError(f"attachment {name!r}: CRC mismatch")
+            out.attachments[name] = bytes(buf[p + 8:p + 8 + n])
         elif op == _OP_FOOTER:
             out.has_footer = True
         pos = nxt

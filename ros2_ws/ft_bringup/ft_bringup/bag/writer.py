@@ -38,8 +38,7 @@ from mcap.writer import CompressionType
 from ft_msgs_py.cdr import serialize
 
 from . import msgdefs, qos_yaml
-from .fast_mcap import FastMessageWriter as McapWriter
-from .fast_mcap import message_head
+from .fast_mcap import block_writer_class, message_head
 
 SYNC_CHECK_EVERY = 32
 ROS_DISTRO = 'jazzy'
@@ -113,7 +112,7 @@ class BagWriter:
         self._sync_period_s = float(sync_period_s)
         self.compression = compression
         self._fh = open(self.path, 'wb')  # closed in close()
-        self._writer = McapWriter(self._fh, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
+        self._writer = block_writer_class()(self._fh, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
         self._writer.start(profile='ros2', library=f'ft_bringup.bag (python mcap {mcap.__version__})')
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
@@ -300,6 +299,17 @@ class BagWriter:
         """An extra MCAP metadata record (string keys and values), e.g. a run's wall time at its end."""
         self._check_open()
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+
+    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+        """An MCAP attachment (e.g. what a run's summary needs beyond its messages), log and create
+        time 0; the open chunk is closed first."""
+        self._check_open()
+        self._busy = True
+        try:
+            self._writer.flush()
+            self._writer.add_attachment(0, 0, name, media_type, data)
+        finally:
+            self._busy = False
 
     def rosbag2_metadata(self) -> dict[str, Any]:
         """The bag metadata (the mapping under ``rosbag2_bagfile_information`` in metadata.yaml)."""
