@@ -3,7 +3,8 @@ ROS 2 node process and no DDS participant.
 
 A test (with its fixtures) without the ``graph`` marker fails at the point where it creates an rclpy
 ``Context`` (``rclpy.init`` included: a DDS participant) or starts a child that is a node process:
-an argv with ``--ros-args`` (every node the runners start), an ``ft`` command that starts nodes
+an argv with ``--ros-args`` (every node the runners start) or a node's module or console script
+(``*_node``, ``ft_bringup.composed``, ``ft_bringup.bench``), an ``ft`` command that starts nodes
 (``--runner graph``, ``launch``, ``bench``, ``replay`` but for ``--rerun``), or ``python -c`` code that
 initialises rclpy or runs nodes. Tests that need one take ``@pytest.mark.graph``.
 ``FT_MARKER_AUDIT=1 pytest -m graph`` lists, at the end, the graph tests that started neither (a test
@@ -27,6 +28,8 @@ _current: list[str | None] = [None]
 #: ``python -c`` code that starts nodes or a DDS participant.
 _NODE_CODE = ("rclpy.init", "Context()", "run_nodes(", "run_graph(", "create_node(", "GraphNode(")
 _NODE_COMMANDS = ("launch", "bench", "replay")
+#: Modules whose processes are nodes besides the ``*_node`` ones (the composed graph, ft bench's ping/pong).
+_NODE_MODULES = ("ft_bringup.composed", "ft_bringup.bench")
 
 
 def node_process(argv: Any) -> str | None:
@@ -35,6 +38,10 @@ def node_process(argv: Any) -> str | None:
     words = [os.fsdecode(w) if isinstance(w, bytes | os.PathLike) else str(w) for w in words]
     if "--ros-args" in words:
         return "a node process (--ros-args)"
+    for i, w in enumerate(words):
+        module = words[i + 1] if w == "-m" and i + 1 < len(words) else None
+        if module in _NODE_MODULES or (module or "").endswith("_node") or (i == 0 and w.endswith("_node")):
+            return f"a node process ({module or os.path.basename(w)})"
     for i, w in enumerate(words[:-1]):
         if w == "-c" and any(marker in words[i + 1] for marker in _NODE_CODE):
             return "python -c code that starts nodes"

@@ -11,10 +11,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ft_bringup import graph_runner
+from ft_bringup import graph_runner, summary_inputs, twin_cache
 from ft_bringup.bag import decode, read_messages
 from ft_bringup.direct_runner import run_direct
 from ft_bringup.run_pipeline import write_run_outputs
+from ft_bringup.run_record import load_run
+from ft_bringup.summary import compute_summary
 from ft_msgs_py import topics as T
 from ft_msgs_py.convert import stamp_ns
 from ft_node_runtime import lockstep
@@ -45,9 +47,11 @@ def markers(mcap: Path) -> dict[int, list[tuple[str, str, int, np.ndarray]]]:
     return out
 
 
-def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path) -> None:
+def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
     """Through a failure and its recovery. The composed run shares its records read-only, so it also
-    checks that no node changes what it published or what it received (that would raise)."""
+    checks that no node changes what it published or what it received (that would raise). Each
+    layout's recorder logs what the summary needs beyond the messages (``summary_inputs``)."""
     scenario = graph_api.load(graph_api.FAILURE_SCENARIO, graph_api.SHORT_FAILURE)
     dt_ns = round(scenario["run"]["dt_s"] * 1e9)
     steps = round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"])
@@ -76,6 +80,23 @@ def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path) -
                 assert pts.shape == pts2.shape and np.allclose(pts, pts2, rtol=0, atol=1e-12), (name, t, ns)
     # the run moved: the comparison is not between two frozen arms
     assert float(np.max(np.abs(runs["direct"][steps] - runs["direct"][0]))) > 0.1
+    # the summary of a graph log from the inputs its recorder logged equals the one computed anew, and
+    # it needs neither the fault-free twin's simulation nor the planner
+    fresh = {}
+    for mode in ("separate", "composed"):
+        rec = load_run(tmp_path / mode / "run.mcap")
+        assert rec.summary_inputs is not None and rec.summary_inputs.twin_rows == steps + 1, mode
+        rec.summary_inputs = None
+        fresh[mode] = compute_summary(rec, 1.0)
+        assert fresh[mode]["failures"], mode
+
+    def refuse(*_a: object) -> None:
+        raise AssertionError("computed what the log should carry")
+
+    monkeypatch.setattr(twin_cache, "twin_effort", refuse)
+    monkeypatch.setattr(summary_inputs, "path_poses", refuse)
+    for mode in ("separate", "composed"):
+        assert compute_summary(load_run(tmp_path / mode / "run.mcap"), 1.0) == fresh[mode], mode
 
 
 def test_composed_graph_is_on_real_topics_and_writes_the_outputs(graph_api: Any, tmp_path: Path,

@@ -36,6 +36,9 @@ def test_a_node_process_without_the_graph_marker_fails_before_it_starts(tmp_path
 @pytest.mark.parametrize(("argv", "starts"), [
     (["/venv/bin/ft_simulator_node", "--ros-args", "--params-file", "p.yaml"], True),
     ([sys.executable, "-m", "ft_bringup.composed", "--ros-args"], True),
+    ([sys.executable, "-m", "ft_bringup.bench", "--role", "pong"], True),
+    ([sys.executable, "-m", "ft_supervisor.planner_node"], True),
+    (["/venv/bin/ft_recorder_node"], True),
     (["/venv/bin/ft", "run", "serial_nominal", "--runner", "graph"], True),
     (["ft", "run", "x", "--runner=graph"], True),
     (["ft", "launch", "serial_nominal"], True),
@@ -47,6 +50,7 @@ def test_a_node_process_without_the_graph_marker_fails_before_it_starts(tmp_path
     (["ft", "run", "serial_nominal", "--quiet"], False),
     (["ft", "campaign", "spec.yaml"], False),
     ([sys.executable, "-c", "from rclpy.serialization import serialize_message"], False),
+    ([sys.executable, "-m", "ft_bringup.cli", "run", "x"], False),
     ("uptime", False),
 ])
 def test_what_counts_as_a_node_process(request: pytest.FixtureRequest, argv: list[str] | str, starts: bool) -> None:

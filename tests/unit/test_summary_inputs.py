@@ -98,12 +98,18 @@ def test_inputs_that_do_not_match_the_messages_are_not_used(tmp_path: Path) -> N
     rec = load_run(run / "run.mcap")
     good = compute_summary(load_run(run / "run.mcap"))
     logged = rec.summary_inputs
+    assert logged.for_scenario(rec.scenario)
+    key = logged.scenario_sha256
     rec.summary_inputs = summary_inputs.SummaryInputs(logged.path_time_s[1:], logged.path_pose[1:] + 1.0,
-                                                      logged.twin_rows, logged.twin_steps, logged.twin_effort)
+                                                      logged.twin_rows, logged.twin_steps, logged.twin_effort, key)
     assert compute_summary(rec) == good and rec.summary_inputs.path_time_s.size == logged.path_time_s.size
     rec.summary_inputs = summary_inputs.SummaryInputs(logged.path_time_s, logged.path_pose, logged.twin_rows,
-                                                      logged.twin_steps[:-1], logged.twin_effort[:-1] + 5.0)
+                                                      logged.twin_steps[:-1], logged.twin_effort[:-1] + 5.0, key)
     assert compute_summary(rec) == good and rec.summary_inputs.twin_steps.size == logged.twin_steps.size
+    # the same times and steps, made for another scenario (e.g. an edited embedded scenario)
+    rec.summary_inputs = summary_inputs.SummaryInputs(logged.path_time_s, logged.path_pose + 1.0, logged.twin_rows,
+                                                      logged.twin_steps, logged.twin_effort + 5.0, "other")
+    assert compute_summary(rec) == good and rec.summary_inputs.scenario_sha256 == key
 
 
 def test_a_run_without_failure_logs_the_path_only(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -133,9 +139,10 @@ def test_the_attachment_is_a_plain_mcap_attachment(tmp_path: Path) -> None:
 
 def test_inputs_round_trip_and_refuse_other_content() -> None:
     inputs = summary_inputs.SummaryInputs(np.array([0.0, 0.5]), np.arange(6.0).reshape(2, 3), 10,
-                                          np.array([3, 4]), np.ones((2, 4)))
+                                          np.array([3, 4]), np.ones((2, 4)), "ab12")
     back = summary_inputs.SummaryInputs.from_bytes(inputs.to_bytes())
     assert back.twin_rows == 10 and np.array_equal(back.path_pose, inputs.path_pose)
+    assert back.scenario_sha256 == "ab12"
     assert np.array_equal(back.reference_path(np.array([0.5, 0.0, 0.5])), inputs.path_pose[[1, 0, 1]])
     assert back.reference_path(np.array([0.25])) is None
     assert back.twin_effort_at(np.array([3])) is None and back.twin_effort_at(np.array([3, 4])).shape == (2, 4)

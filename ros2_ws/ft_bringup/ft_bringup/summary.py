@@ -97,7 +97,7 @@ def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.nd
 def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
     """Path pose at each path time: the log's (``summary_inputs``) if it holds these times, else the
     planner's, each distinct time computed once (a held or stopped reference repeats one time)."""
-    if rec.summary_inputs is not None:
+    if rec.summary_inputs is not None and rec.summary_inputs.for_scenario(rec.scenario):
         ref = rec.summary_inputs.reference_path(tau)
         if ref is not None:
             return ref
@@ -113,9 +113,10 @@ def summary_inputs_of(rec: RunRecord) -> SummaryInputs:
 
 
 def _inputs(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> SummaryInputs:
-    """``rec.summary_inputs`` (from its log) if they cover this run, else computed; kept in the record."""
+    """``rec.summary_inputs`` (from its log) if they cover this run (its scenario, path times and shock
+    window), else computed; kept in the record."""
     got = rec.summary_inputs
-    if got is not None and got.reference_path(tau) is not None:
+    if got is not None and got.for_scenario(rec.scenario) and got.reference_path(tau) is not None:
         if not timeline:
             return got
         rows = min(got.twin_rows, rec.effort.shape[0])

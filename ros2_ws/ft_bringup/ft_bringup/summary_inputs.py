@@ -12,7 +12,9 @@ an old log without them included, is computed as before (planner, ``twin_cache``
 
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 import zipfile
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -32,19 +34,26 @@ class SummaryInputs:
     """path_time_s: the distinct path times tau the summary compares with [s], sorted; path_pose:
     (x, y [m], phi [rad]) of the original path at each (world frame); twin_rows: rows of the
     fault-free twin's effort (0: no failure, none kept); twin_steps: the steps of the shock window;
-    twin_effort: the twin's applied torque at those steps [N m], one column per joint."""
+    twin_effort: the twin's applied torque at those steps [N m], one column per joint;
+    scenario_sha256: ``scenario_key`` of the scenario they were computed for."""
 
     path_time_s: np.ndarray
     path_pose: np.ndarray
     twin_rows: int
     twin_steps: np.ndarray
     twin_effort: np.ndarray
+    scenario_sha256: str = ""
+
+    def for_scenario(self, scenario: Any) -> bool:
+        """Whether these inputs were computed for ``scenario``."""
+        return self.scenario_sha256 == scenario_key(scenario)
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
         np.savez_compressed(buf, format_version=np.array(FORMAT_VERSION), path_time_s=self.path_time_s,
                             path_pose=self.path_pose, twin_rows=np.array(self.twin_rows),
-                            twin_steps=self.twin_steps, twin_effort=self.twin_effort)
+                            twin_steps=self.twin_steps, twin_effort=self.twin_effort,
+                            scenario_sha256=np.array(self.scenario_sha256))
         return buf.getvalue()
 
     @classmethod
@@ -54,7 +63,8 @@ class SummaryInputs:
             with np.load(io.BytesIO(data), allow_pickle=False) as z:
                 if int(z["format_version"]) != FORMAT_VERSION:
                     raise ValueError(f"format version {int(z['format_version'])}, expected {FORMAT_VERSION}")
-                out = cls(z["path_time_s"], z["path_pose"], int(z["twin_rows"]), z["twin_steps"], z["twin_effort"])
+                out = cls(z["path_time_s"], z["path_pose"], int(z["twin_rows"]), z["twin_steps"], z["twin_effort"],
+                          str(z["scenario_sha256"]))
         except (OSError, KeyError, EOFError, TypeError, zipfile.BadZipFile) as exc:
             raise ValueError(f"unreadable ({type(exc).__name__}: {exc})") from None
         m, r = out.path_time_s.shape[:1], out.twin_steps.shape[:1]
@@ -76,6 +86,13 @@ class SummaryInputs:
         if not np.array_equal(steps, self.twin_steps):
             return None
         return self.twin_effort
+
+
+def scenario_key(scenario: Any) -> str:
+    """SHA-256 (hex) of a filled scenario (canonical JSON)."""
+    from ft_msgs_py.scenario import _plain  # noqa: PLC0415
+
+    return hashlib.sha256(json.dumps(_plain(scenario), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def shock_window(time_s: np.ndarray, timeline: list[dict[str, Any]], rows: int) -> np.ndarray:
@@ -111,7 +128,7 @@ def compute(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> 
         rows = int(twin.shape[0])
         steps = np.flatnonzero(shock_window(rec.time_s, timeline, min(rows, rec.effort.shape[0]))).astype(np.int64)
         effort = np.array(twin[steps])
-    return SummaryInputs(times, path_poses(rec.scenario, times), rows, steps, effort)
+    return SummaryInputs(times, path_poses(rec.scenario, times), rows, steps, effort, scenario_key(rec.scenario))
 
 
 def from_attachment(data: bytes | None) -> SummaryInputs | None:
