@@ -170,7 +170,7 @@ def main() -> int:
         log = args.log
         if log is None:
             from ft_bringup.direct_runner import simulate  # noqa: PLC0415
-            from ft_msgs_py.scenario import load_scenario  # noqa: PLC0415
+            from ft_scenario.scenario import load_scenario  # noqa: PLC0415
 
             log = Path(tmp) / "run.mcap"
             scenario = load_scenario(args.scenario, [])

@@ -335,7 +335,7 @@ def test_another_mcap_version_writes_the_same_records_through_the_librarys_write
     from ft_bringup.bag.fast_scan import scan_payloads
     from ft_bringup.direct_runner import simulate
     from ft_msgs_py import topics as T
-    from ft_msgs_py.scenario import load_scenario
+    from ft_scenario.scenario import load_scenario
 
     monkeypatch.setenv("FT_TWIN_CACHE", "off")
     scenario = load_scenario("serial_paper_gain1", ["run.duration_s=1.2", "faults.0.time_s=0.5"])

@@ -90,7 +90,7 @@ class SummaryInputs:
 
 def scenario_key(scenario: Any) -> str:
     """SHA-256 (hex) of a filled scenario (canonical JSON)."""
-    from ft_msgs_py.scenario import _plain  # noqa: PLC0415
+    from ft_scenario.scenario import _plain  # noqa: PLC0415
 
     return hashlib.sha256(json.dumps(_plain(scenario), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
