@@ -150,6 +150,7 @@ def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
         result = SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason, out_v, out_m,
                                   out_d, events_all)
         if writer is not None:  # the log carries what its summary needs beyond its messages
+            step_writer.flush()
             result.summary_inputs = log_summary_inputs(writer, result.record(scenario, log_path))
     finally:
         gc.unfreeze()

@@ -7,10 +7,11 @@ index are updated as the library does (``mcap`` 1.6.0, pinned: the subclass read
 private chunk builder and statistics and refuses other versions). ``test_fast_log_paths`` checks that
 a file written this way equals, byte for byte, one written by the library.
 
-Measured on its own (``benchmarks/fast_mcap.py``; docs/DECISIONS.md, "bag.fast_mcap measured on its own"): it saves about
-0.6 s of a 10 s run's log (written in blocks, 2 us a message against 10), so it is kept. On another
-mcap version ``block_writer_class`` gives ``LibraryBlockWriter`` instead: the library's own Writer,
-its public ``add_message`` for each record of a block (the same records, slower), never a refusal.
+Measured on its own (``benchmarks/fast_mcap.py``; docs/DECISIONS.md, "bag.fast_mcap measured on its
+own"): it saves about 0.6 s of a 10 s run's log (written in blocks, 2 us a message against 10), so it
+is kept. On another mcap version ``block_writer_class`` gives ``LibraryBlockWriter`` instead: the
+library's own Writer, its public ``add_message`` for each record of a block (the same records,
+slower), never a refusal.
 """
 
 from __future__ import annotations
