@@ -95,9 +95,9 @@ def inject(loop: Loop, joint: int, k_f: int, kind: str, eff: float) -> None:
 
 def run_config(robot: str, error: str, noisy: bool, onsets: list[float], window_s: float) -> tuple[list[Case], int]:
     s = load_scenario(ROBOTS[robot], ["detection.method=momentum", *ERRORS[error], *(NOISY if noisy else [])])
-    dt = s["run"]["dt_s"]
-    names = s["robot"]["joint_names"]
-    steps = int(round(s["run"]["duration_s"] / dt))
+    dt = s.run.dt_s
+    names = s.robot.joint_names
+    steps = s.num_steps
     onset_steps = {int(round(t / dt)): t for t in onsets}
     loop = Loop(s)
     snapshots: dict[int, Loop] = {}

@@ -35,7 +35,7 @@ def main() -> int:
     args = parser.parse_args()
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip(), flush=True)
     scenario = load_scenario(args.scenario, [f"run.duration_s={args.duration}"])
-    dt = scenario["run"]["dt_s"]
+    dt = scenario.run.dt_s
     for layout in args.processes:
         for i in range(args.runs):
             with tempfile.TemporaryDirectory(prefix="ft_launch_rate_") as tmp:

@@ -32,13 +32,13 @@ from ft_scenario.scenario import load_scenario
 
 def lean_loop(scenario: dict) -> float:
     """Wall time [s] of the lean loop for the scenario's steps."""
-    dyn = serial_dynamics(scenario["robot"])
+    dyn = serial_dynamics(scenario.robot)
     model, data = dyn.model, dyn.model.createData()
-    dt = scenario["run"]["dt_s"]
-    steps = int(round(scenario["run"]["duration_s"] / dt))
-    q0 = np.deg2rad(scenario["trajectory"]["start_deg"])
-    q1 = np.deg2rad(scenario["trajectory"]["end_deg"])
-    duration = scenario["trajectory"]["duration_s"]
+    dt = scenario.run.dt_s
+    steps = scenario.num_steps
+    q0 = np.deg2rad(scenario.trajectory.start_deg)
+    q1 = np.deg2rad(scenario.trajectory.end_deg)
+    duration = scenario.trajectory.duration_s
     kp, kv = 74.0, 15.0
     q, v = q0.copy(), np.zeros_like(q0)
     rnea, aba = pin.rnea, pin.aba
@@ -69,7 +69,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     scenario = load_scenario(args.scenario)
-    if scenario["robot"]["kind"] != "serial":
+    if scenario.robot.kind != "serial":
         raise SystemExit("lean_loop: the lean loop is written for the serial arm")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     lean, direct = [], []
@@ -80,7 +80,7 @@ def main() -> int:
             print(f"run {i + 1}: lean loop {lean[-1]:.3f} s, direct runner with log {direct[-1]:.3f} s")
     ratio = min(direct) / min(lean)
     verdict = "met" if ratio <= 2.0 else "NOT met"
-    steps = int(round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"]))
+    steps = scenario.num_steps
     print(f"{args.scenario}, {steps} steps: best lean {min(lean):.3f} s ({1e6 * min(lean) / steps:.0f} us/step), "
           f"best direct with log {min(direct):.3f} s ({1e6 * min(direct) / steps:.0f} us/step); "
           f"ratio {ratio:.2f}, target <= 2: {verdict}")

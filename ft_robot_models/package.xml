@@ -7,6 +7,7 @@
   <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ft_scenario</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
 

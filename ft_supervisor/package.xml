@@ -7,6 +7,7 @@
   <maintainer email="maintainers@ft-manipulator.invalid">ft-manipulator maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ft_scenario</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ft_msgs_py</exec_depend>
   <exec_depend>ft_node_runtime</exec_depend>

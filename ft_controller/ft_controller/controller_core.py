@@ -26,9 +26,7 @@ During a repositioning stage the serial arm's free joint is steered through the 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 
@@ -41,6 +39,7 @@ from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
 from ft_robot_models.manipulator import Manipulator
 from ft_robot_models.robots import build_manipulator
+from ft_scenario.model import Scenario
 
 
 class ControllerCore:
@@ -162,18 +161,18 @@ class _ModePlan:
         self.healthy_weights = bool((mode.weights == 1.0).all())
 
 
-def build_controller_core(scenario: Mapping[str, Any]) -> ControllerCore:
+def build_controller_core(scenario: Scenario) -> ControllerCore:
     """The controller of a validated scenario: its model carries ``controller.model_error``."""
-    robot = scenario["robot"]
-    ctl = scenario["controller"]
-    model = build_manipulator(robot, ctl["model_error"])
-    gains = gains_from_config(ctl["gains"], model.n)
+    robot = scenario.robot
+    ctl = scenario.controller
+    model = build_manipulator(robot, ctl.model_error)
+    gains = gains_from_config(ctl.gains, model.n)
     return ControllerCore(
         model,
         gains,
-        scenario["run"]["dt_s"],
-        locks_failed_joints=robot["kind"] == "serial",
-        reset_integral_on_switch=ctl["reset_integral_on_switch"],
-        distribution_epsilon=ctl["distribution_epsilon_nm"] if robot["kind"] == "fivebar" else None,
-        torque_limits=robot["torque_limits_nm"],
+        scenario.run.dt_s,
+        locks_failed_joints=robot.kind == "serial",
+        reset_integral_on_switch=ctl.reset_integral_on_switch,
+        distribution_epsilon=ctl.distribution_epsilon_nm if robot.kind == "fivebar" else None,
+        torque_limits=robot.torque_limits_nm,
     )

@@ -13,8 +13,6 @@ Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_node_
 from __future__ import annotations
 
 import sys
-from collections.abc import Mapping
-from typing import Any
 
 from rclpy.context import Context
 
@@ -22,19 +20,20 @@ from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
 from ft_msgs_py import topics as T
 from ft_node_runtime import node_common
-from ft_node_runtime.lockstep import LockstepNode, StepBuffer, initial_mode
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer
+from ft_scenario.model import Scenario
 
 
 class ControllerNode(LockstepNode):
     """``ControllerCore`` in the lockstep graph."""
 
-    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, context: Context, scenario: Scenario | None = None) -> None:
         super().__init__(T.CONTROLLER_NODE, context, scenario)
         self.core = build_controller_core(self.scenario)
         self.samples: StepBuffer = StepBuffer(T.JOINT_STATES)
         self.desired: StepBuffer = StepBuffer(T.DESIRED_STATE)
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
-        self.modes.put(-1, initial_mode(self.scenario))
+        self.modes.put(-1, self.scenario.initial_mode())
         self.pub_command = self.contract_publisher(T.COMMANDS)
         self.pub_events = self.contract_publisher(T.EVENTS)  # FOREIGN_MESSAGE (ft_msgs_py.foreign)
         self.subscribe_samples(self.samples)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ft_scenario.scenario import GAIN_SETS
+from ft_scenario.model import GAIN_SETS
+from ft_scenario.model import Gains as GainSpec
 
 
 @dataclass(frozen=True)
@@ -24,11 +24,10 @@ class Gains:
         return np.sort_complex(np.roots([1.0, self.kv[joint], self.kp[joint], self.ki[joint]]))
 
 
-def gains_from_config(spec: str | Mapping[str, Any], n: int) -> Gains:
-    """``'I'``, ``'II'``, ``'III'`` or ``{kv, kp, ki}`` (each a number or one value per joint)."""
-    if isinstance(spec, str):
-        kv, kp, ki = GAIN_SETS[spec]
-        spec = {"kv": kv, "kp": kp, "ki": ki}
+def gains_from_config(spec: str | GainSpec, n: int) -> Gains:
+    """A named set (``'I'``, ``'II'``, ``'III'``) or the scenario's explicit ``Gains`` (each a number or
+    one value per joint)."""
+    kv, kp, ki = GAIN_SETS[spec] if isinstance(spec, str) else (spec.kv, spec.kp, spec.ki)
 
     def vec(v: Any) -> np.ndarray:
         arr = np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
@@ -36,4 +35,4 @@ def gains_from_config(spec: str | Mapping[str, Any], n: int) -> Gains:
             raise ValueError(f"gains must be finite and > 0 (got {v!r})")
         return arr
 
-    return Gains(vec(spec["kv"]), vec(spec["kp"]), vec(spec["ki"]))
+    return Gains(vec(kv), vec(kp), vec(ki))

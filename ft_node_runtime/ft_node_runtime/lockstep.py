@@ -8,7 +8,7 @@ Step k (t_k = k dt):
 4. planner: sample k + mode k-1 -> /ft/desired_state k+1 (on sample 0 it first publishes desired 0);
 5. simulator: once it holds command k, mode k and desired k+1 it integrates [t_k, t_{k+1}) with
    command k under mode k-1 and publishes step k+1.
-Mode -1 is the supervisor's initial mode, known to every node from the scenario (``initial_mode``);
+Mode -1 is the supervisor's initial mode, known to every node from the scenario (``Scenario.initial_mode``);
 command -1 is zero. Messages with a step (JointState stamps, mode, desired, truth) are matched by step;
 commands carry theirs in their layout's label (``ft_msgs_py.foreign``); a message of a step the
 lockstep cannot send now, or a second one for a step, is foreign: rejected, counted and reported.
@@ -16,7 +16,7 @@ lockstep cannot send now, or a second one for a step, is foreign: rejected, coun
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -24,12 +24,11 @@ import numpy as np
 
 from ft_msgs_py import foreign
 from ft_msgs_py import topics as T
-from ft_msgs_py.codes import Strategy
-from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.message_types import message_class
 from ft_msgs_py.wire import WireEncoder, decode_joint_state, float64_multiarray_data
 from ft_node_runtime import local_bus, node_common
 from ft_node_runtime.foreign_guard import ForeignGuard
+from ft_scenario.model import Scenario
 
 V = TypeVar("V")
 
@@ -75,16 +74,16 @@ def check_graph_nodes(graph_nodes: Iterable[str]) -> list[str]:
     return names
 
 
-def subscriptions(node: str, scenario: Mapping[str, Any] | None = None) -> tuple[str, ...]:
+def subscriptions(node: str, scenario: Scenario | None = None) -> tuple[str, ...]:
     """The topics ``node`` subscribes to in a run of ``scenario``: the supervisor reads the fault truth
     only with the latency detector (``detection.method: latency``, the default without a scenario)."""
     subs = CONTRACT[node].subscribes
-    if node == T.SUPERVISOR_NODE and scenario is not None and scenario["detection"]["method"] != "latency":
+    if node == T.SUPERVISOR_NODE and scenario is not None and scenario.detection.method != "latency":
         subs = tuple(t for t in subs if t != T.FAULT_TRUTH)
     return subs
 
 
-def subscribers_of(topic: str, graph_nodes: Iterable[str], scenario: Mapping[str, Any] | None = None) -> int:
+def subscribers_of(topic: str, graph_nodes: Iterable[str], scenario: Scenario | None = None) -> int:
     """How many nodes of the graph subscribe to ``topic``."""
     return sum(1 for n in graph_nodes if topic in subscriptions(n, scenario))
 
@@ -94,7 +93,7 @@ def publishers_of(topic: str, graph_nodes: Iterable[str]) -> int:
     return sum(1 for n in graph_nodes if topic in CONTRACT[n].publishes)
 
 
-def expected_subscribers(topic: str, graph_nodes: Iterable[str], scenario: Mapping[str, Any] | None = None) -> int:
+def expected_subscribers(topic: str, graph_nodes: Iterable[str], scenario: Scenario | None = None) -> int:
     """Matched subscriptions a publisher of ``topic`` waits for before it is ready."""
     return 0 if topic in NOT_AWAITED else subscribers_of(topic, graph_nodes, scenario)
 
@@ -104,12 +103,6 @@ def expected_publishers(topic: str, graph_nodes: Iterable[str]) -> int:
     return 0 if topic in NOT_AWAITED else publishers_of(topic, graph_nodes)
 
 
-def initial_mode(scenario: Mapping[str, Any]) -> SupervisorOutput:
-    """Mode -1: ``SupervisorCore.initial_mode()`` as ``build_supervisor_core`` makes it (no failure,
-    the trajectory's joints active, unit weights). Tested equal to the supervisor's own."""
-    names = scenario["robot"]["joint_names"]
-    active = np.array([j in scenario["trajectory"]["joints"] for j in names])
-    return SupervisorOutput.initial(len(names), Strategy.from_name(scenario["recovery"]["strategy"]), active)
 
 
 @dataclass
@@ -196,7 +189,7 @@ class LockstepNode(node_common.GraphNode):
     test's observer), ``use_sim_time`` (true in every shipped parameter file).
     """
 
-    def __init__(self, name: str, context: Any, scenario: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, name: str, context: Any, scenario: Scenario | None = None) -> None:
         super().__init__(name, context=context)
         scenario_file = str(self.param("scenario_file", ""))
         self.graph_nodes = check_graph_nodes(self.param("graph_nodes", list(GRAPH_NODES)))
@@ -209,9 +202,9 @@ class LockstepNode(node_common.GraphNode):
         self.scenario = scenario
         if not self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is false: the graph's nodes are meant to run on /clock")
-        self.joint_names = list(scenario["robot"]["joint_names"])
+        self.joint_names = list(scenario.robot.joint_names)
         self.n = len(self.joint_names)
-        self.dt_s = float(scenario["run"]["dt_s"])
+        self.dt_s = float(scenario.run.dt_s)
         self.extra_subscribers = int(self.param("extra_subscribers", 0))
         if self.extra_subscribers < 0:
             raise ValueError(f"extra_subscribers: must be >= 0 (got {self.extra_subscribers})")

@@ -1,6 +1,6 @@
 """Scenario files: loading, ``--set`` overrides, validation against the typed schema (``ft_scenario.model``).
 
-A scenario is YAML; ``load`` and ``validate`` give the typed ``Scenario`` with every default filled in
+A scenario is YAML; ``load_scenario`` and ``validate_scenario`` give the typed ``Scenario`` with every default filled in
 (``Scenario.to_dict()`` is what ``scenario.yaml`` of a run holds). Any problem raises ``ScenarioError``
 with one line that names the file, the field (dotted path) and the value. Units are in the field names
 (_s, _m, _deg, _nm ...).
@@ -65,12 +65,7 @@ def resolve_scenario_path(name_or_path: str) -> Path:
     return candidate
 
 
-def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> dict[str, Any]:
-    """``load`` as plain data (dicts and lists)."""
-    return load(name_or_path, overrides).to_dict()
-
-
-def load(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario:
+def load_scenario(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario:
     """Read, override (``key.path=value``, value parsed as YAML), validate and fill a scenario."""
     path = resolve_scenario_path(name_or_path)
     raw = _read_yaml(path)
@@ -81,7 +76,7 @@ def load(name_or_path: str, overrides: Sequence[str] = ()) -> Scenario:
     for item in overrides:
         apply_override(raw, item, str(path))
     try:
-        return validate(raw, str(path))
+        return validate_scenario(raw, str(path))
     except ScenarioError as exc:
         raise _blame_override(exc, str(path), overrides) from None
 
@@ -171,12 +166,7 @@ def _list_item(node: list, part: str, item: str) -> Any:
     return node[int(part)]
 
 
-def validate_scenario(raw: Mapping[str, Any], source: str = "<scenario>") -> dict[str, Any]:
-    """``validate`` as plain data (dicts and lists)."""
-    return validate(raw, source).to_dict()
-
-
-def validate(raw: Mapping[str, Any] | Scenario, source: str = "<scenario>") -> Scenario:
+def validate_scenario(raw: Mapping[str, Any] | Scenario, source: str = "<scenario>") -> Scenario:
     """Check types and ranges and fill every default: the typed ``Scenario`` (``raw`` is not changed)."""
     tree = copy.deepcopy(raw.to_dict() if isinstance(raw, Scenario) else dict(raw))
     robot = tree.get("robot") or {}
@@ -385,5 +375,3 @@ def dump_scenario(scenario: Mapping[str, Any] | Scenario, path: str | Path) -> N
     """Write the filled scenario as YAML (``scenario.yaml`` of a run)."""
     Path(path).write_text(yaml.safe_dump(to_plain(scenario), sort_keys=False))
 
-
-_plain = to_plain

@@ -18,10 +18,9 @@ effector is leg 1's tip.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
 
 import numpy as np
 
@@ -38,6 +37,7 @@ from ft_msgs_py.marker_cdr import (
 )
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_robot_models.planar_kinematics import PlanarChain
+from ft_scenario.model import Robot, Scenario
 
 #: Frames per second of sim time (markers in the log and on the live topic).
 MARKER_RATE_HZ = 30.0
@@ -70,17 +70,17 @@ class ArmGeometry:
     joint_chain: tuple[tuple[int, int], ...]
 
     @classmethod
-    def from_robot(cls, robot: Mapping[str, Any]) -> ArmGeometry:
+    def from_robot(cls, robot: Robot) -> ArmGeometry:
         """From a validated scenario's ``robot`` section (serial or fivebar)."""
-        names = tuple(robot["joint_names"])
-        lengths = tuple(float(v) for v in robot["lengths_m"])
-        if robot["kind"] == "serial":
+        names = tuple(robot.joint_names)
+        lengths = tuple(float(v) for v in robot.lengths_m)
+        if robot.kind == "serial":
             return cls("serial", names, ((0.0, 0.0),), (lengths,), tuple((0, i) for i in range(len(names))))
-        if robot["kind"] == "fivebar":
-            bx = float(robot["base_separation_m"])
+        if robot.kind == "fivebar":
+            bx = float(robot.base_separation_m)
             return cls("fivebar", names, ((0.0, 0.0), (bx, 0.0)), (lengths[0:2], lengths[2:4]),
                        ((0, 0), (0, 1), (1, 0), (1, 1)))
-        raise ValueError(f"robot.kind: unknown robot kind {robot['kind']!r}")
+        raise ValueError(f"robot.kind: unknown robot kind {robot.kind!r}")
 
     @property
     def reach_m(self) -> float:
@@ -134,7 +134,7 @@ class ArmFrame:
 class ArmViewCore:
     """Builds an ``ArmFrame`` every ``period_steps`` steps and keeps the trails between them."""
 
-    def __init__(self, robot: Mapping[str, Any], dt_s: float, rate_hz: float = MARKER_RATE_HZ) -> None:
+    def __init__(self, robot: Robot, dt_s: float, rate_hz: float = MARKER_RATE_HZ) -> None:
         if not (rate_hz > 0 and dt_s > 0):
             raise ValueError(f"ArmViewCore: rate_hz and dt_s must be > 0 (got {rate_hz}, {dt_s})")
         self.geometry = ArmGeometry.from_robot(robot)
@@ -242,9 +242,9 @@ def frame_markers(frame: ArmFrame) -> list[MarkerSpec]:
 MARKER_FRAME = "world"
 
 
-def build_arm_view(scenario: Mapping[str, Any]) -> ArmViewCore:
+def build_arm_view(scenario: Scenario) -> ArmViewCore:
     """The view of the scenario's robot at the scenario's step."""
-    return ArmViewCore(scenario["robot"], scenario["run"]["dt_s"])
+    return ArmViewCore(scenario.robot, scenario.run.dt_s)
 
 
 def step_markers(view: ArmViewCore, sample: JointSample, truth: FaultTruth, mode_prev: SupervisorOutput,

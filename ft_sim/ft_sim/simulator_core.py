@@ -16,7 +16,7 @@ goes to the same safe stop, the reason naming step, joint and speed.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ from ft_msgs_py.codes import ActuatorHealth, Event
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_robot_models.robots import initial_joint_positions
+from ft_scenario.model import Scenario
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.brake import BrakeModel
 from ft_sim.plant_guard import MAX_JOINT_SPEED_RAD_S, PlantDiverged, all_finite
@@ -125,48 +126,46 @@ class SimulatorCore:
         return h
 
 
-def faults_from_config(scenario: Mapping[str, Any]) -> list[ActuatorFault]:
-    names = scenario["robot"]["joint_names"]
+def faults_from_config(scenario: Scenario) -> list[ActuatorFault]:
     return [
         ActuatorFault(
-            joint=names.index(f["joint"]),
-            time_s=f["time_s"],
-            kind=f["kind"],
-            effectiveness=f["effectiveness"],
-            torque_limit_nm=f["torque_limit_nm"],
+            joint=j,
+            time_s=f.time_s,
+            kind=f.kind,
+            effectiveness=f.effectiveness,
+            torque_limit_nm=f.torque_limit_nm,
         )
-        for f in scenario["faults"]
+        for f, j in zip(scenario.faults, scenario.fault_joints, strict=True)
     ]
 
 
-def build_simulator_core(scenario: Mapping[str, Any]) -> SimulatorCore:
+def build_simulator_core(scenario: Scenario) -> SimulatorCore:
     """The simulator of a validated scenario (the TRUE robot: no model error)."""
-    robot, run = scenario["robot"], scenario["run"]
-    dt = run["dt_s"]
-    n = len(robot["joint_names"])
-    limits = robot.get("torque_limits_nm")
+    robot, run = scenario.robot, scenario.run
+    dt = run.dt_s
+    n = len(robot.joint_names)
+    limits = robot.torque_limits_nm
     actuators = ActuatorBank(n, dt, faults_from_config(scenario),
                              None if limits is None else np.asarray(limits, dtype=float))
-    brake = BrakeModel(**scenario["brake"])
-    viscous = robot.get("viscous_friction_nms_per_rad")
-    coulomb = robot.get("coulomb_friction_nm")
+    brake = BrakeModel(**asdict(scenario.brake))
+    viscous = robot.viscous_friction_nms_per_rad
+    coulomb = robot.coulomb_friction_nm
     viscous = None if viscous is None else np.asarray(viscous, float)
     coulomb = None if coulomb is None else np.asarray(coulomb, float)
     q0 = initial_joint_positions(scenario)
     qd0 = np.zeros(n)
-    if robot["kind"] == "serial":
+    if robot.kind == "serial":
         from ft_robot_models.robots import serial_dynamics  # noqa: PLC0415
         from ft_sim.serial_plant import SerialPlant  # noqa: PLC0415
 
         plant = SerialPlant(serial_dynamics(robot), q0, qd0, dt, actuators, brake=brake,
-                            substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb,
+                            substeps=run.substeps, viscous_friction=viscous, coulomb_friction=coulomb,
                             max_speed_rad_s=MAX_JOINT_SPEED_RAD_S)
     else:
         from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
         from ft_sim.fivebar_plant import FiveBarPlant  # noqa: PLC0415
 
         plant = FiveBarPlant(build_manipulator(robot), q0, qd0, dt, actuators, brake=brake,
-                             substeps=run["substeps"], viscous_friction=viscous, coulomb_friction=coulomb,
+                             substeps=run.substeps, viscous_friction=viscous, coulomb_friction=coulomb,
                             max_speed_rad_s=MAX_JOINT_SPEED_RAD_S)
-    num_steps = int(round(run["duration_s"] / dt))
-    return SimulatorCore(plant, SensorModel(**scenario["sensors"]), num_steps)
+    return SimulatorCore(plant, SensorModel(**asdict(scenario.sensors)), scenario.num_steps)

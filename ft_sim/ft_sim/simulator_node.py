@@ -25,7 +25,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +34,8 @@ from ft_msgs_py import convert
 from ft_msgs_py import topics as T
 from ft_msgs_py.codes import Event, Stage
 from ft_node_runtime import node_common
-from ft_node_runtime.lockstep import LockstepNode, StepBuffer, StepTiming, initial_mode
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer, StepTiming
+from ft_scenario.model import Scenario
 from ft_sim.arm_view import build_arm_view, step_markers
 from ft_sim.simulator_core import build_simulator_core
 
@@ -43,7 +43,7 @@ from ft_sim.simulator_core import build_simulator_core
 class SimulatorNode(LockstepNode):
     """The plant in the lockstep graph."""
 
-    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, context: Context, scenario: Scenario | None = None) -> None:
         super().__init__(T.SIMULATOR_NODE, context, scenario)
         self.peer_timeout_s = float(self.param("peer_timeout_s", 1.0))
         self.startup_timeout_s = float(self.param("startup_timeout_s", 60.0))
@@ -76,7 +76,7 @@ class SimulatorNode(LockstepNode):
         self.ready = node_common.ReadyListener(self)
         outside = [n for n in self.param("wait_for_nodes", [""]) if n]
         self.peers = [n for n in self.graph_nodes if n != T.SIMULATOR_NODE] + outside
-        self.mode_prev = initial_mode(self.scenario)
+        self.mode_prev = self.scenario.initial_mode()
         self.step_k = -1  # the step whose sample is out; -1 before the start
         self.published_at = 0.0
         self.created_at = time.monotonic()

@@ -13,7 +13,6 @@ five-bar never locks a joint, so ``locked_angles`` is empty and a non-empty ``lo
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 
@@ -21,6 +20,7 @@ from ft_msgs_py.layouts import SupervisorOutput
 from ft_robot_models.fivebar import FiveBarModel
 from ft_robot_models.fivebar_kinematics import ee_derivatives, ik_derivatives
 from ft_robot_models.robots import build_manipulator, nominal_endpoints
+from ft_scenario.model import Scenario
 from ft_supervisor.trajectories import Poly456Trajectory
 
 
@@ -47,13 +47,13 @@ class FiveBarPlannerKinematics:
         model.dependent_velocity_map(self._q_start, self.active)  # ValueError if singular at the start
 
     @classmethod
-    def from_scenario(cls, scenario: Mapping[str, Any]) -> FiveBarPlannerKinematics:
+    def from_scenario(cls, scenario: Scenario) -> FiveBarPlannerKinematics:
         """From a validated scenario: the TRUE geometry (the model error affects only mass properties)."""
-        robot = scenario["robot"]
-        if robot["kind"] != "fivebar":
-            raise ValueError(f"robot.kind: FiveBarPlannerKinematics needs 'fivebar', got {robot['kind']!r}")
+        robot = scenario.robot
+        if robot.kind != "fivebar":
+            raise ValueError(f"robot.kind: FiveBarPlannerKinematics needs 'fivebar', got {robot.kind!r}")
         start, end, idx = nominal_endpoints(scenario)
-        nominal = Poly456Trajectory(start, end, scenario["trajectory"]["duration_s"])
+        nominal = Poly456Trajectory(start, end, scenario.trajectory.duration_s)
         return cls(build_manipulator(robot), nominal, idx)
 
     def condition(self, q: np.ndarray, controlled: Sequence[int]) -> float:

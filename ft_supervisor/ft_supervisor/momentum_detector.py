@@ -25,7 +25,6 @@ observer's coordinates (serial: the joints; five-bar: the active pair). The rule
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -33,6 +32,7 @@ import numpy as np
 from ft_msgs_py.codes import Stage
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_scenario.model import Scenario
 from ft_supervisor.detection import Detection
 from ft_supervisor.isolation import SignatureWindow, isolate
 from ft_supervisor.momentum_observer import MomentumObserver, uncertainty_factors
@@ -225,29 +225,29 @@ class MomentumDetector:
         return Detection(joint, kind, self._opened, k, eff, f"effectiveness standard error {se:.3g}")
 
 
-def build_momentum_detector(scenario: Mapping[str, Any]) -> MomentumDetector:
+def build_momentum_detector(scenario: Scenario) -> MomentumDetector:
     """The momentum detector of a validated scenario: the controller's model (its model error), the
     scenario's declared uncertainty and sensor noise."""
     from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
     from ft_supervisor.momentum_observer import FiveBarMomentumModel, SerialMomentumModel  # noqa: PLC0415
 
-    robot = scenario["robot"]
-    det = scenario["detection"]
-    dt = scenario["run"]["dt_s"]
-    names = robot["joint_names"]
-    ctl_model = build_manipulator(robot, scenario["controller"]["model_error"])
-    if robot["kind"] == "serial":
-        v = robot.get("viscous_friction_nms_per_rad")
-        c = robot.get("coulomb_friction_nm")
+    robot = scenario.robot
+    det = scenario.detection
+    dt = scenario.run.dt_s
+    names = robot.joint_names
+    ctl_model = build_manipulator(robot, scenario.controller.model_error)
+    if robot.kind == "serial":
+        v = robot.viscous_friction_nms_per_rad
+        c = robot.coulomb_friction_nm
         model = SerialMomentumModel(ctl_model.dynamics.model, None if v is None else np.asarray(v, float),
                                     None if c is None else np.asarray(c, float))
     else:
         model = FiveBarMomentumModel(ctl_model)
-    observer = MomentumObserver(model, det["observer_gain_per_s"], dt, scenario["sensors"]["velocity_noise_std_rad_s"],
-                                det["noise_sigmas"], det["threshold_floor_nm"],
-                                uncertainty_factors(det["model_uncertainty"]))
-    active = np.array([j in scenario["trajectory"]["joints"] for j in names])
-    return MomentumDetector(observer, len(names), dt, det["debounce_steps"], det["max_unexplained"],
-                            det["full_failure_below"], int(round(det["effectiveness_window_s"] / dt)),
-                            int(round(det["isolation_timeout_s"] / dt)), int(round(det["settle_s"] / dt)),
+    observer = MomentumObserver(model, det.observer_gain_per_s, dt, scenario.sensors.velocity_noise_std_rad_s,
+                                det.noise_sigmas, det.threshold_floor_nm,
+                                uncertainty_factors(det.model_uncertainty))
+    active = np.array(scenario.initial_active)
+    return MomentumDetector(observer, len(names), dt, det.debounce_steps, det.max_unexplained,
+                            det.full_failure_below, scenario.steps(det.effectiveness_window_s),
+                            scenario.steps(det.isolation_timeout_s), scenario.steps(det.settle_s),
                             active)

@@ -26,11 +26,13 @@ can exceed it where M_c is ill-conditioned (docs/DECISIONS.md).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
+from ft_scenario.model import ModelUncertainty
 
 _MDOT_EPS = 1e-6  # finite-difference step of the directional derivative dM_c/dq . qd [s]
 
@@ -47,11 +49,11 @@ class MomentumTerms:
     s_t: np.ndarray  # S^T (m, n): the generalized torque of each actuator's unit torque
 
 
-def uncertainty_factors(uncertainty: Mapping[str, float]) -> tuple[float, float, float]:
+def uncertainty_factors(uncertainty: ModelUncertainty) -> tuple[float, float, float]:
     """(d_M, d_C, d_g): relative bounds on the inertia, velocity and gravity terms from the declared
     relative errors of link inertia Izz, CoM distance and mass. A link's joint-space inertia holds Izz and
     m c^2 (error (1 + e_c)^2 - 1), its gravity and velocity terms m c (error e_c); mass scales all."""
-    e_i, e_c, e_m = (abs(float(uncertainty.get(k, 0.0))) for k in ("inertia", "com", "mass"))
+    e_i, e_c, e_m = (abs(float(v)) for v in (uncertainty.inertia, uncertainty.com, uncertainty.mass))
     d_m = (1 + e_m) * max(1 + e_i, (1 + e_c) ** 2) - 1
     d_c = (1 + e_m) * (1 + e_c) ** 2 - 1
     d_g = (1 + e_m) * (1 + e_c) - 1

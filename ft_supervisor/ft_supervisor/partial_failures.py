@@ -10,12 +10,11 @@ suffice), the failure is handled as a full one (brake and lock, or weight 0 and 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from ft_msgs_py.layouts import SupervisorOutput
+from ft_scenario.model import Scenario
 from ft_supervisor.detection import Detection
 
 
@@ -50,9 +49,9 @@ class PartialFailurePolicy:
         return out
 
 
-def build_partial_policy(scenario: Mapping[str, Any]) -> PartialFailurePolicy:
-    rec = scenario["recovery"]
-    limits = scenario["robot"].get("torque_limits_nm")
-    return PartialFailurePolicy(len(scenario["robot"]["joint_names"]), rec["partial_min_effectiveness"],
+def build_partial_policy(scenario: Scenario) -> PartialFailurePolicy:
+    rec = scenario.recovery
+    limits = scenario.robot.torque_limits_nm
+    return PartialFailurePolicy(len(scenario.robot.joint_names), rec.partial_min_effectiveness,
                                 None if limits is None else np.asarray(limits, float),
-                                max(1, int(round(rec["partial_saturation_s"] / scenario["run"]["dt_s"]))))
+                                max(1, scenario.steps(rec.partial_saturation_s)))

@@ -19,14 +19,13 @@ and the supervisor's mode of step - 2 (docs/ARCHITECTURE.md). Per phase of the l
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import JointSample
+from ft_scenario.model import Scenario
 from ft_supervisor.planner_kinematics import PlannerKinematics, build_planner_kinematics, track_task
 from ft_supervisor.recovery_plan import RecoveryPlanner, build_recovery_planner
 from ft_supervisor.serial_recovery import Cycle, constant_target, target_function
@@ -257,10 +256,10 @@ class PlannerCore:
         return DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)
 
 
-def build_planner_core(scenario: Mapping[str, Any]) -> PlannerCore:
+def build_planner_core(scenario: Scenario) -> PlannerCore:
     """The planner of a validated scenario."""
     kin = build_planner_kinematics(scenario)
-    rec, dt = scenario["recovery"], scenario["run"]["dt_s"]
-    return PlannerCore(kin, dt, rec["emergency_reference"], recovery=build_recovery_planner(scenario, kin),
-                       strategy=Strategy.from_name(rec["strategy"]),
-                       emergency_steps=int(round(rec["emergency_s"] / dt)))
+    rec, dt = scenario.recovery, scenario.run.dt_s
+    return PlannerCore(kin, dt, rec.emergency_reference, recovery=build_recovery_planner(scenario, kin),
+                       strategy=Strategy.from_name(rec.strategy),
+                       emergency_steps=scenario.steps(rec.emergency_s))

@@ -7,13 +7,14 @@ Poses are (x [m], y [m], phi [rad]) in the world frame; the five-bar has no phi 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_robot_models.planar_kinematics import LockedChain, PlanarChain
 from ft_robot_models.robots import nominal_endpoints
+from ft_scenario.model import Scenario
 from ft_supervisor.position_ik import position_ik_derivatives
 from ft_supervisor.trajectories import Poly456Trajectory
 
@@ -128,17 +129,17 @@ class SerialPlannerKinematics:
         return q, qd, qdd
 
 
-def build_planner_kinematics(scenario: Mapping[str, Any]) -> PlannerKinematics:
-    robot, traj = scenario["robot"], scenario["trajectory"]
-    if robot["kind"] == "serial":
+def build_planner_kinematics(scenario: Scenario) -> PlannerKinematics:
+    robot, traj = scenario.robot, scenario.trajectory
+    if robot.kind == "serial":
         s_active, e_active, idx = nominal_endpoints(scenario)
-        start = np.zeros(len(robot["joint_names"]))
-        end = np.zeros(len(robot["joint_names"]))
+        start = np.zeros(len(robot.joint_names))
+        end = np.zeros(len(robot.joint_names))
         start[idx], end[idx] = s_active, e_active
-        nominal = Poly456Trajectory(start, end, traj["duration_s"])
-        return SerialPlannerKinematics(PlanarChain(robot["lengths_m"]), nominal, traj["duration_s"])
-    if robot["kind"] == "fivebar":
+        nominal = Poly456Trajectory(start, end, traj.duration_s)
+        return SerialPlannerKinematics(PlanarChain(robot.lengths_m), nominal, traj.duration_s)
+    if robot.kind == "fivebar":
         from ft_supervisor.fivebar_planning import FiveBarPlannerKinematics  # noqa: PLC0415
 
         return FiveBarPlannerKinematics.from_scenario(scenario)
-    raise ValueError(f"robot.kind: unknown robot kind {robot['kind']!r}")
+    raise ValueError(f"robot.kind: unknown robot kind {robot.kind!r}")

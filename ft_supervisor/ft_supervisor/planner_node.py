@@ -11,8 +11,6 @@ Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_node_
 from __future__ import annotations
 
 import sys
-from collections.abc import Mapping
-from typing import Any
 
 from rclpy.context import Context
 
@@ -20,19 +18,20 @@ from ft_msgs_py import convert
 from ft_msgs_py import topics as T
 from ft_msgs_py.layouts import DesiredState
 from ft_node_runtime import node_common
-from ft_node_runtime.lockstep import LockstepNode, StepBuffer, initial_mode
+from ft_node_runtime.lockstep import LockstepNode, StepBuffer
+from ft_scenario.model import Scenario
 from ft_supervisor.planner_core import build_planner_core
 
 
 class PlannerNode(LockstepNode):
     """``PlannerCore`` in the lockstep graph."""
 
-    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, context: Context, scenario: Scenario | None = None) -> None:
         super().__init__(T.PLANNER_NODE, context, scenario)
         self.core = build_planner_core(self.scenario)
         self.samples: StepBuffer = StepBuffer(T.JOINT_STATES)
         self.modes: StepBuffer = StepBuffer(T.SUPERVISOR_MODE)
-        self.modes.put(-1, initial_mode(self.scenario))
+        self.modes.put(-1, self.scenario.initial_mode())
         self.pub_desired = self.contract_publisher(T.DESIRED_STATE)
         self.pub_events = self.contract_publisher(T.EVENTS)  # FOREIGN_MESSAGE (ft_msgs_py.foreign)
         self.subscribe_samples(self.samples)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from ft_msgs_py.samples import JointSample
+from ft_scenario.model import Scenario
 from ft_supervisor.planner_kinematics import SerialPlannerKinematics, check_path, track_task
 from ft_supervisor.trajectories import QuinticSegment
 
@@ -169,20 +170,20 @@ class RecoveryPlanner:
         return worst
 
 
-def build_recovery_planner(scenario: Mapping[str, Any], kin: Any) -> RecoveryPlanner | None:
+def build_recovery_planner(scenario: Scenario, kin: Any) -> RecoveryPlanner | None:
     """The serial arm's recovery planner of a validated scenario (None for the five-bar)."""
-    robot, rec = scenario["robot"], scenario["recovery"]
-    if robot["kind"] != "serial":
+    robot, rec = scenario.robot, scenario.recovery
+    if robot.kind != "serial":
         return None
     from ft_robot_models.robots import build_manipulator  # noqa: PLC0415
     from ft_supervisor.reposition import build_repositioner  # noqa: PLC0415
 
-    dt = scenario["run"]["dt_s"]
-    limits = robot["torque_limits_nm"]
-    model = build_manipulator(robot, scenario["controller"]["model_error"])
+    dt = scenario.run.dt_s
+    limits = robot.torque_limits_nm
+    model = build_manipulator(robot, scenario.controller.model_error)
     return RecoveryPlanner(
-        kin, dt, rec["task"], int(round(rec["recovery_s"] / dt)), int(round(rec["max_recovery_s"] / dt)),
-        scenario["trajectory"]["duration_s"], model=model,
+        kin, dt, rec.task, scenario.steps(rec.recovery_s), scenario.steps(rec.max_recovery_s),
+        scenario.trajectory.duration_s, model=model,
         torque_limits=None if limits is None else np.asarray(limits, dtype=float),
-        repositioner=build_repositioner(scenario, model) if rec["strategy"] == "reposition" else None,
+        repositioner=build_repositioner(scenario, model) if rec.strategy == "reposition" else None,
     )

@@ -40,6 +40,7 @@ from ft_controller.coupling_control import steering_command
 from ft_controller.gains import gains_from_config
 from ft_msgs_py.samples import JointSample
 from ft_robot_models.planar_kinematics import LockedChain, PlanarChain
+from ft_scenario.model import Scenario
 from ft_supervisor.planner_kinematics import check_path
 from ft_supervisor.position_ik import reach_margin
 from ft_supervisor.serial_recovery import coupling_measure
@@ -257,11 +258,11 @@ class Repositioner:
                 "coupling_start": coupling_start, "error": error}
 
 
-def build_repositioner(scenario: Mapping[str, Any], model: Any) -> Repositioner:
+def build_repositioner(scenario: Scenario, model: Any) -> Repositioner:
     """The repositioner of a validated serial scenario (the controller's model and gains)."""
-    rec, robot = scenario["recovery"], scenario["robot"]
-    gains = gains_from_config(scenario["controller"]["gains"], len(robot["joint_names"]))
-    limits = robot["torque_limits_nm"]
-    return Repositioner(model, gains.kv, gains.kp, scenario["run"]["dt_s"], rec["reposition_max_s"],
-                        rec["reposition_margin_m"], rec["min_coupling"],
-                        None if limits is None else np.asarray(limits, dtype=float), rec["reposition_rejoin"])
+    rec, robot = scenario.recovery, scenario.robot
+    gains = gains_from_config(scenario.controller.gains, len(robot.joint_names))
+    limits = robot.torque_limits_nm
+    return Repositioner(model, gains.kv, gains.kp, scenario.run.dt_s, rec.reposition_max_s,
+                        rec.reposition_margin_m, rec.min_coupling,
+                        None if limits is None else np.asarray(limits, dtype=float), rec.reposition_rejoin)

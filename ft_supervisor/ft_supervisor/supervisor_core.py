@@ -20,7 +20,6 @@ delayed by t_recovery_end - t_failure: path time tau = t - offset with offset +=
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from itertools import combinations
 from typing import Any
 
@@ -30,6 +29,7 @@ from ft_msgs_py.codes import ActuatorHealth, Event, Stage, Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.residuals import residual_data
 from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_scenario.model import Scenario
 from ft_supervisor.detection import Detection, FailureDetector, LatencyDetector
 from ft_supervisor.partial_failures import PartialFailurePolicy, build_partial_policy
 from ft_supervisor.planner_kinematics import build_planner_kinematics
@@ -286,47 +286,47 @@ def health_from_mode(mode: SupervisorOutput, truth_locked: np.ndarray | None = N
     return h
 
 
-def build_supervisor_core(scenario: Mapping[str, Any]) -> SupervisorCore:
+def build_supervisor_core(scenario: Scenario) -> SupervisorCore:
     """The supervisor of a validated scenario."""
-    robot = scenario["robot"]
-    names = robot["joint_names"]
-    dt = scenario["run"]["dt_s"]
-    rec = scenario["recovery"]
-    det = scenario["detection"]
-    if det["method"] == "momentum":
+    robot = scenario.robot
+    names = robot.joint_names
+    dt = scenario.run.dt_s
+    rec = scenario.recovery
+    det = scenario.detection
+    if det.method == "momentum":
         from ft_supervisor.momentum_detector import build_momentum_detector  # noqa: PLC0415
 
         detector: FailureDetector = build_momentum_detector(scenario)
     else:
-        partial_eff = {names.index(f["joint"]): f["effectiveness"]
-                       for f in scenario["faults"] if f["kind"] == "partial"}
-        detector = LatencyDetector(len(names), int(round(det["latency_s"] / dt)), partial_eff)
-    active = np.array([j in scenario["trajectory"]["joints"] for j in names])
+        partial_eff = {j: f.effectiveness
+                       for f, j in zip(scenario.faults, scenario.fault_joints, strict=True) if f.kind == "partial"}
+        detector = LatencyDetector(len(names), scenario.steps(det.latency_s), partial_eff)
+    active = np.array(scenario.initial_active)
     model = None
     kinematics = build_planner_kinematics(scenario)
     stages = None
-    if robot["kind"] == "serial":
+    if robot.kind == "serial":
         from ft_supervisor.recovery_plan import build_recovery_planner  # noqa: PLC0415
         from ft_supervisor.serial_recovery import SerialRecoveryStages  # noqa: PLC0415
 
         stages = SerialRecoveryStages(build_recovery_planner(scenario, kinematics),
-                                      Strategy.from_name(rec["strategy"]), int(round(rec["emergency_s"] / dt)),
-                                      int(round(rec["recovery_s"] / dt)), dt, scenario["trajectory"]["duration_s"])
-    if robot["kind"] == "fivebar":
+                                      Strategy.from_name(rec.strategy), scenario.steps(rec.emergency_s),
+                                      scenario.steps(rec.recovery_s), dt, scenario.trajectory.duration_s)
+    if robot.kind == "fivebar":
         model = kinematics.model  # the planner kinematics' five-bar (the true geometry): one model
     return SupervisorCore(
         names,
         dt,
         detector,
-        Strategy.from_name(rec["strategy"]),
-        int(round(rec["emergency_s"] / dt)),
-        int(round(rec["recovery_s"] / dt)),
-        rec["rejoin_lead_s"],
-        robot["kind"],
+        Strategy.from_name(rec.strategy),
+        scenario.steps(rec.emergency_s),
+        scenario.steps(rec.recovery_s),
+        rec.rejoin_lead_s,
+        robot.kind,
         active,
         model=model,
-        min_condition=rec["min_active_set_condition"],
-        trajectory_end_s=scenario["trajectory"]["duration_s"],
+        min_condition=rec.min_active_set_condition,
+        trajectory_end_s=scenario.trajectory.duration_s,
         kinematics=kinematics,
         serial_stages=stages,
         partial=build_partial_policy(scenario),

@@ -16,8 +16,6 @@ Parameters: ``scenario_file``, ``graph_nodes``, ``use_sim_time`` (see ``ft_node_
 from __future__ import annotations
 
 import sys
-from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 from rclpy.context import Context
@@ -27,13 +25,14 @@ from ft_msgs_py import topics as T
 from ft_msgs_py.residuals import residual_msg
 from ft_node_runtime import node_common
 from ft_node_runtime.lockstep import LockstepNode, StepBuffer
+from ft_scenario.model import Scenario
 from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
 
 
 class SupervisorNode(LockstepNode):
     """``SupervisorCore`` in the lockstep graph."""
 
-    def __init__(self, context: Context, scenario: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, context: Context, scenario: Scenario | None = None) -> None:
         super().__init__(T.SUPERVISOR_NODE, context, scenario)
         self.core = build_supervisor_core(self.scenario)
         self.dt_ns = convert.step_time_ns(1, self.dt_s)

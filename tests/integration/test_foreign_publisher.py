@@ -19,7 +19,6 @@ from ft_msgs_py import convert
 from ft_msgs_py import foreign as foreign_rule
 from ft_msgs_py import topics as T
 from ft_node_runtime import node_common
-from ft_node_runtime.lockstep import initial_mode
 
 pytestmark = pytest.mark.graph
 
@@ -38,9 +37,9 @@ class Intruder:
         qos = T.TOPIC_BY_NAME[T.COMMANDS].qos
         self.pub_cmd = self.node.create_publisher(Float64MultiArray, T.COMMANDS, qos)
         self.pub_mode = self.node.create_publisher(Float64MultiArray, T.SUPERVISOR_MODE, qos)
-        n = len(scenario["robot"]["joint_names"])
+        n = len(scenario.robot.joint_names)
         self.command = Float64MultiArray(data=[500.0] * n)
-        self.mode = convert.mode_to_msg(dataclasses.replace(initial_mode(scenario), step=10**6))
+        self.mode = convert.mode_to_msg(dataclasses.replace(scenario.initial_mode(), step=10**6))
         self.sent = 0
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)

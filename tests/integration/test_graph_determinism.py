@@ -53,8 +53,8 @@ def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path,
     checks that no node changes what it published or what it received (that would raise). Each
     layout's recorder logs what the summary needs beyond the messages (``summary_inputs``)."""
     scenario = graph_api.load(graph_api.FAILURE_SCENARIO, graph_api.SHORT_FAILURE)
-    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
-    steps = round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"])
+    dt_ns = round(scenario.run.dt_s * 1e9)
+    steps = round(scenario.run.duration_s / scenario.run.dt_s)
     runs, views = {}, {}
     for mode in ("separate", "composed"):
         rc = graph_runner.run_graph(scenario, tmp_path / mode, processes=mode, write_outputs=False,
@@ -134,7 +134,7 @@ def test_graph_and_direct_agree_with_sensor_noise(graph_api: Any, tmp_path: Path
     step (sample 0 serves the planner's desired 0 and step 0), else their noise streams part."""
     scenario = graph_api.load("serial_nominal", ["run.duration_s=0.2", "sensors.position_noise_std_rad=0.0001",
                                                  "sensors.velocity_noise_std_rad_s=0.001"])
-    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    dt_ns = round(scenario.run.dt_s * 1e9)
     rc = graph_runner.run_graph(scenario, tmp_path / "graph", processes="composed", write_outputs=False,
                                 peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
     assert rc == 0
@@ -163,7 +163,7 @@ def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any,
 
     sets = [x for x in graph_api.SHORT_FAILURE if not x.startswith("detection.")]
     scenario = graph_api.load("serial_observer_gain1", sets)
-    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    dt_ns = round(scenario.run.dt_s * 1e9)
     runs, residuals, found = {}, {}, {}
     for mode in ("separate", "composed", "direct"):
         if mode == "direct":

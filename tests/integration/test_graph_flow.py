@@ -40,8 +40,8 @@ class Run:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory, graph_api: Any) -> Run:
     scenario = graph_api.load(graph_api.PAPER_TIMELINE_SCENARIO, graph_api.PAPER_UNTIL_DEGRADED)
-    dt = scenario["run"]["dt_s"]
-    n_steps = int(round(scenario["run"]["duration_s"] / dt))
+    dt = scenario.run.dt_s
+    n_steps = int(round(scenario.run.duration_s / dt))
     with graph_runner.graph_domain(None) as dom:
         g = graph_api.LaunchedGraph(tmp_path_factory.mktemp("flow"), dom, scenario).start()
         try:
@@ -70,11 +70,11 @@ def test_joint_states_step_by_the_simulator_period(run: Run) -> None:
     stamps = [stamp_ns(m.header.stamp) for m in run.decoded(T.JOINT_STATES)]
     assert stamps == [k * run.dt_ns for k in range(run.num_steps + 1)]
     names = run.decoded(T.JOINT_STATES)[0].name
-    assert list(names) == run.scenario["robot"]["joint_names"]
+    assert list(names) == list(run.scenario.robot.joint_names)
 
 
 def test_commands_answer_every_state(run: Run) -> None:
-    n = len(run.scenario["robot"]["joint_names"])
+    n = len(run.scenario.robot.joint_names)
     commands = run.decoded(T.COMMANDS)
     assert len(commands) == len(run.observed[T.JOINT_STATES]) == run.num_steps + 1
     assert all(len(c.data) == n and np.all(np.isfinite(c.data)) for c in commands)
@@ -98,9 +98,9 @@ def _stage_changes(run: Run) -> list[tuple[int, str]]:
 
 def test_diagnostics_name_the_failed_joint(run: Run) -> None:
     s = run.scenario
-    fault = s["faults"][0]
-    dt = s["run"]["dt_s"]
-    k_detect = round(fault["time_s"] / dt) + round(s["detection"]["latency_s"] / dt)
+    fault = s.faults[0]
+    dt = s.run.dt_s
+    k_detect = round(fault.time_s / dt) + round(s.detection.latency_s / dt)
     first_bad: dict[str, int] = {}
     for msg in run.decoded(T.DIAGNOSTICS):
         step = stamp_ns(msg.header.stamp) // run.dt_ns
@@ -108,17 +108,17 @@ def test_diagnostics_name_the_failed_joint(run: Run) -> None:
             if "actuator" in status.name and status.level != status.OK:
                 joint = {kv.key: kv.value for kv in status.values}["joint"]
                 first_bad.setdefault(joint, step)
-    assert first_bad == {fault["joint"]: k_detect}
+    assert first_bad == {fault.joint: k_detect}
 
 
 def test_stages_follow_the_paper_timeline(run: Run) -> None:
     """NORMAL until detection (stage I, the drift, is only known in hindsight), EMERGENCY (II) for
     emergency_s, RECOVERY (III) for recovery_s, then DEGRADED: the disabled robot on the path."""
     s = run.scenario
-    dt = s["run"]["dt_s"]
-    k_detect = round(s["faults"][0]["time_s"] / dt) + round(s["detection"]["latency_s"] / dt)
-    k_emergency_end = k_detect + round(s["recovery"]["emergency_s"] / dt)
-    k_recovery_end = k_emergency_end + round(s["recovery"]["recovery_s"] / dt)
+    dt = s.run.dt_s
+    k_detect = round(s.faults[0].time_s / dt) + round(s.detection.latency_s / dt)
+    k_emergency_end = k_detect + round(s.recovery.emergency_s / dt)
+    k_recovery_end = k_emergency_end + round(s.recovery.recovery_s / dt)
     assert _stage_changes(run) == [
         (0, "NORMAL"),
         (k_detect, "EMERGENCY"),
@@ -134,7 +134,7 @@ def test_outside_node_sees_the_recorded_bytes(run: Run) -> None:
     for topic in (T.EVENTS, T.DIAGNOSTICS):  # two publishers each: compare as multisets
         assert sorted(run.observed[topic]) == sorted(run.recorded(topic)), topic
     events = [json.loads(decode("std_msgs/msg/String", b).data) for b in run.recorded(T.EVENTS)]
-    assert any(e["event"] == "FAILURE_DETECTED" and e["joint"] == run.scenario["faults"][0]["joint"]
+    assert any(e["event"] == "FAILURE_DETECTED" and e["joint"] == run.scenario.faults[0].joint
                for e in events)
 
 
@@ -149,4 +149,4 @@ def test_recording_is_rosbag2_readable(run: Run) -> None:
         msg = reader.deserialize(first[2], conn.msgtype)
     assert counts[T.JOINT_STATES] == run.num_steps + 1
     assert counts[T.COMMANDS] == run.num_steps + 1
-    assert list(msg.name) == run.scenario["robot"]["joint_names"]
+    assert list(msg.name) == list(run.scenario.robot.joint_names)

@@ -44,7 +44,7 @@ def events(mcap: Path) -> list[tuple[str, int]]:
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path, case: str) -> None:
     scenario = graph_api.load("serial_paper_gain1", CASES[case])
-    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
+    dt_ns = round(scenario.run.dt_s * 1e9)
     run_direct(scenario, tmp_path / "direct")
     direct = positions(tmp_path / "direct" / "run.mcap", dt_ns)
     direct_events = events(tmp_path / "direct" / "run.mcap")

@@ -61,7 +61,7 @@ def test_initial_mode_is_the_supervisors(name: str) -> None:
     from ft_supervisor.supervisor_core import build_supervisor_core
 
     scenario = load_scenario(name, [])
-    ours = lockstep.initial_mode(scenario).to_array()
+    ours = scenario.initial_mode().to_array()
     theirs = build_supervisor_core(scenario).initial_mode().to_array()
     np.testing.assert_array_equal(ours, theirs)
 
@@ -76,11 +76,11 @@ def test_raw_float64_multiarray_decoding_matches_rclpy() -> None:
     from ft_scenario.scenario import load_scenario
 
     scenario = load_scenario("serial_paper_gain1", [])
-    n = len(scenario["robot"]["joint_names"])
+    n = len(scenario.robot.joint_names)
     z = np.zeros(n)
     desired = DesiredState(7, z + 0.1, z - 0.2, z + 1e-300, np.ones(n, bool), 0.007)
     messages = [
-        convert.mode_to_msg(lockstep.initial_mode(scenario)),  # 16 labelled dims, a NaN
+        convert.mode_to_msg(scenario.initial_mode()),  # 16 labelled dims, a NaN
         convert.desired_to_msg(desired),
         convert.truth_to_msg(FaultTruth(3, np.array([0, 2, 1, 0]))),
         convert.command_to_msg(np.array([1.5, -2.25, 3e9, -0.0])),  # no layout at all
@@ -93,7 +93,7 @@ def test_raw_float64_multiarray_decoding_matches_rclpy() -> None:
         ours[:] = 0.0  # a writable copy, not a view of the bytes
     mode = convert.msg_to_mode(lockstep.ArrayMessage(wire.float64_multiarray_data(
         serialize_message(messages[0]))), n)
-    np.testing.assert_array_equal(mode.to_array(), lockstep.initial_mode(scenario).to_array())
+    np.testing.assert_array_equal(mode.to_array(), scenario.initial_mode().to_array())
     for bad in (b"", b"\x00\x01\x00\x00" + b"\xff" * 12, serialize_message(messages[3])[:-8]):
         with pytest.raises(ValueError, match="Float64MultiArray"):
             wire.float64_multiarray_data(bad)

@@ -94,15 +94,15 @@ def _points(marker: object) -> np.ndarray:
 @pytest.mark.parametrize("name", ["serial_paper_gain1", "parallel_paper"])
 def test_logged_markers_match_the_forward_kinematics(runs: dict, name: str) -> None:
     scenario, path = runs[name]
-    robot = scenario["robot"]
+    robot = scenario.robot
     msgs = _rosbags_messages(path)
     markers = msgs[T.ARM_MARKERS]
-    dt_ns = round(scenario["run"]["dt_s"] * 1e9)
-    period = round(1 / (30 * scenario["run"]["dt_s"]))
-    steps = round(scenario["run"]["duration_s"] / scenario["run"]["dt_s"])
+    dt_ns = round(scenario.run.dt_s * 1e9)
+    period = round(1 / (30 * scenario.run.dt_s))
+    steps = round(scenario.run.duration_s / scenario.run.dt_s)
     assert sorted(markers) == [k * dt_ns for k in range(0, steps + 1, period)]
     modes = {int(m.data[0]): np.asarray(m.data) for m in msgs[T.SUPERVISOR_MODE].values()}
-    n = len(robot["joint_names"])
+    n = len(robot.joint_names)
     seen_health, seen_brake, trail = set(), 0, []
     for t, arr in sorted(markers.items()):
         k = t // dt_ns
@@ -115,13 +115,13 @@ def test_logged_markers_match_the_forward_kinematics(runs: dict, name: str) -> N
         links = _points(by_ns["ft_arm/links"]).reshape(-1, 2, 3)
         joints = _points(by_ns["ft_arm/joints"])
         assert np.all(links[:, :, 2] == 0) and np.all(joints[:, 2] == 0)
-        if robot["kind"] == "serial":
-            expected = PlanarChain(robot["lengths_m"]).joint_positions(q)
+        if robot.kind == "serial":
+            expected = PlanarChain(robot.lengths_m).joint_positions(q)
             assert np.allclose(links[:, 0, :2], expected[:-1], atol=1e-12)
             assert np.allclose(links[:, 1, :2], expected[1:], atol=1e-12)
             assert np.allclose(joints[:, :2], expected[:-1], atol=1e-12)
         else:  # two 2R legs from A = (0, 0) and B = (base separation, 0) whose tips meet
-            lengths, bx = robot["lengths_m"], robot["base_separation_m"]
+            lengths, bx = robot.lengths_m, robot.base_separation_m
             for leg, (base, i) in enumerate((((0.0, 0.0), 0), ((bx, 0.0), 2))):
                 a1, a12 = q[i], q[i] + q[i + 1]
                 elbow = np.array(base) + lengths[i] * np.array([np.cos(a1), np.sin(a1)])
@@ -132,7 +132,7 @@ def test_logged_markers_match_the_forward_kinematics(runs: dict, name: str) -> N
                 assert np.allclose(joints[i:i + 2, :2], [base, elbow], atol=1e-12)
             assert np.allclose(links[1, 1, :2], links[3, 1, :2], atol=1e-6)  # the loop closes
         # the arm's tip is the true end-effector pose of /ft/ee_pose (no sensor noise here)
-        tip_link = 3 if robot["kind"] == "serial" else 1  # the five-bar's end effector: leg 1's tip
+        tip_link = 3 if robot.kind == "serial" else 1  # the five-bar's end effector: leg 1's tip
         assert np.allclose(links[tip_link, 1, :2], [ee.x, ee.y], atol=1e-9)
         trail.append([ee.x, ee.y])
         path = _points(by_ns["ft_arm/ee_path"])
@@ -152,11 +152,11 @@ def test_logged_markers_match_the_forward_kinematics(runs: dict, name: str) -> N
         else:
             assert halos.action == mc.DELETE
         stage = 0 if mode_prev is None else int(mode_prev[1])
-        assert by_ns["ft_arm/stage"].text == frame_text(k * scenario["run"]["dt_s"], stage, robot["joint_names"],
+        assert by_ns["ft_arm/stage"].text == frame_text(k * scenario.run.dt_s, stage, robot.joint_names,
                                                         health.tolist(), brake.tolist())
     # the runs went through failures (the serial arm's also a brake and a lock): not a still arm
     assert {0, 2} <= seen_health
-    if robot["kind"] == "serial":
+    if robot.kind == "serial":
         assert 3 in seen_health and seen_brake >= 1
 
 

@@ -95,7 +95,7 @@ def test_binary_files_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[st
 def test_yaml_float_notations_are_numbers(tmp_path: Path) -> None:
     p = tmp_path / "s.yaml"
     p.write_text("name: e\nrun: {dt_s: 1e-3, duration_s: 2e0}\ndetection: {latency_s: 2E-1}\n")
-    s = load_scenario(str(p), ["controller.model_error.inertia=1e-2", "trajectory.duration_s=.5e1"])
+    s = load_scenario(str(p), ["controller.model_error.inertia=1e-2", "trajectory.duration_s=.5e1"]).to_dict()
     assert s["run"]["dt_s"] == 1e-3 and s["run"]["duration_s"] == 2.0 and s["detection"]["latency_s"] == 0.2
     assert s["controller"]["model_error"]["inertia"] == 0.01 and s["trajectory"]["duration_s"] == 5.0
 

@@ -10,6 +10,7 @@ import pytest
 from ft_controller.coupling_control import steering_command
 from ft_controller.gains import gains_from_config
 from ft_robot_models.robots import build_manipulator, serial_dynamics
+from ft_scenario.model import ModelError
 from ft_scenario.scenario import load_scenario
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.serial_plant import SerialPlant
@@ -21,10 +22,10 @@ NO_BRAKE = np.zeros(4, dtype=bool)
 
 
 def steer(gravity: float, joint: int, delta_rad: float, duration_s: float, control: bool = True):
-    robot = load_scenario("serial_nominal", [f"robot.gravity_m_s2={gravity}"])["robot"]
+    robot = load_scenario("serial_nominal", [f"robot.gravity_m_s2={gravity}"]).robot
     plant = SerialPlant(serial_dynamics(robot), Q0, np.zeros(4), DT,
                         ActuatorBank(4, DT, [ActuatorFault(joint, 0.0, "full")]))
-    model = build_manipulator(robot, {"inertia": 0.01, "com": 0.01, "mass": 0.0})
+    model = build_manipulator(robot, ModelError(inertia=0.01, com=0.01, mass=0.0))
     gains = gains_from_config("I", 4)
     target = float(Q0[joint]) + delta_rad
     seg = steering_segment(0.0, duration_s, float(Q0[joint]), 0.0, target)

@@ -11,6 +11,7 @@ from ft_msgs_py.codes import Strategy
 from ft_msgs_py.layouts import SupervisorOutput
 from ft_robot_models.fivebar import FiveBarModel
 from ft_robot_models.robots import fivebar_geometry, initial_joint_positions
+from ft_scenario.model import ModelError
 from ft_scenario.scenario import load_scenario, validate_scenario
 from ft_supervisor.fivebar_planning import FiveBarPlannerKinematics
 from ft_supervisor.planner_kinematics import build_planner_kinematics, check_path
@@ -135,7 +136,7 @@ def test_from_scenario_builds_and_validates() -> None:
 
 def test_fivebar_geometry_from_the_scenario() -> None:
     s = validate_scenario({"robot": {"kind": "fivebar", "base_separation_m": 0.7, "leg2_elbow": -1}})
-    geo = fivebar_geometry(s["robot"], {"inertia": 0.01, "com": 0.02, "mass": 0.0})
+    geo = fivebar_geometry(s.robot, ModelError(inertia=0.01, com=0.02, mass=0.0))
     np.testing.assert_allclose(geo.izz, (0.2525, 0.101, 0.2525, 0.101), rtol=1e-14)
     np.testing.assert_allclose(geo.com_fractions, (0.51,) * 4, rtol=1e-14)
     np.testing.assert_allclose(geo.masses, (3.0, 1.875, 3.0, 1.875), rtol=1e-14)  # of the TRUE inertia
@@ -146,4 +147,4 @@ def test_fivebar_geometry_from_the_scenario() -> None:
 def test_fivebar_geometry_names_a_missing_field() -> None:
     s = validate_scenario({"robot": {"kind": "fivebar", "base_separation_m": None}})
     with pytest.raises(ValueError, match="robot.base_separation_m"):
-        fivebar_geometry(s["robot"])
+        fivebar_geometry(s.robot)

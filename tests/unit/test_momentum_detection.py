@@ -54,7 +54,7 @@ def test_residual_follows_an_injected_torque_through_the_first_order_filter():
     offset = np.array([0.0, 0.8, 0.0, -0.3])
     k0, steps = 200, 400
     _, r, _ = run_cores(s, steps, offset, k0)
-    gain_dt = s["detection"]["observer_gain_per_s"] * s["run"]["dt_s"]
+    gain_dt = s.detection.observer_gain_per_s * s.run.dt_s
     assert np.abs(r[:k0]).max() < 1e-3  # exact model: the residual is the discretisation alone
     for k in (k0 + 5, k0 + 20, k0 + 50, steps - 1):
         expected = offset * (1.0 - (1.0 - gain_dt) ** (k - k0))
@@ -69,7 +69,7 @@ def test_no_alarm_in_a_nominal_run_with_model_error(name, error):
     error: the residual stays inside its bound at every step, and well inside."""
     s = load_scenario(name, [*MOMENTUM, f"controller.model_error.inertia={error[0]}",
                              f"controller.model_error.com={error[1]}"])
-    steps = int(round(s["run"]["duration_s"] / s["run"]["dt_s"])) + 1
+    steps = int(round(s.run.duration_s / s.run.dt_s)) + 1
     sup, r, b = run_cores(s, steps)
     assert not sup.detections
     assert not [e for e in sup.pop_events() if e["event"].startswith("RESIDUAL")]
@@ -154,7 +154,7 @@ def test_serial_observer_detects_isolates_and_recovers(tmp_path):
     assert not score(s, rec.events)["false_alarms"]
     names = [e["event"] for e in rec.events]
     assert "SAFE_STOP" not in names and "RECOVERY_END" in names
-    end = build_planner_core(s).path(s["trajectory"]["duration_s"])[0]
+    end = build_planner_core(s).path(s.trajectory.duration_s)[0]
     assert np.linalg.norm(arrays.ee_pose[-1, :2] - end[:2]) < 1e-3
     assert float(np.abs(arrays.command).max()) < 200.0
 
@@ -177,7 +177,7 @@ def test_a_fault_that_delivers_the_full_torque_is_not_detected():
     the momentum detector reads the physics and finds nothing (the latency oracle would report it)."""
     s = load_scenario("serial_paper_gain1", [*MOMENTUM, "faults.0.kind=partial", "faults.0.effectiveness=1.0",
                                              "run.duration_s=5.5"])
-    steps = int(round(s["run"]["duration_s"] / s["run"]["dt_s"])) + 1
+    steps = int(round(s.run.duration_s / s.run.dt_s)) + 1
     sup, _, _ = run_cores(s, steps)
     assert not sup.detections
     assert not [e for e in sup.pop_events() if e["event"] in ("RESIDUAL_ALARM", "FAILURE_DETECTED")]
@@ -186,7 +186,7 @@ def test_a_fault_that_delivers_the_full_torque_is_not_detected():
 def test_partial_failure_is_isolated_with_its_effectiveness():
     s = load_scenario("serial_paper_gain1", [*MOMENTUM, "faults.0.kind=partial", "faults.0.effectiveness=0.5",
                                              "faults.0.joint=phi2", "faults.0.time_s=3.1", "run.duration_s=3.3"])
-    steps = int(round(s["run"]["duration_s"] / s["run"]["dt_s"])) + 1
+    steps = int(round(s.run.duration_s / s.run.dt_s)) + 1
     sup, _, _ = run_cores(s, steps)
     (det,) = sup.detections
     assert det.joint == 1 and det.kind == "partial"
@@ -208,7 +208,7 @@ def test_second_failure_after_reconfiguration_is_found():
     the brake and lock torques and is left out) and finds phi4's failure 2.3 s later."""
     s = load_scenario("serial_observer_gain1", ["faults=[{joint: phi3, time_s: 4.7, kind: full}, "
                                                 "{joint: phi4, time_s: 7.0, kind: full}]", "run.duration_s=7.03"])
-    steps = int(round(s["run"]["duration_s"] / s["run"]["dt_s"])) + 1
+    steps = int(round(s.run.duration_s / s.run.dt_s)) + 1
     sup, _, _ = run_cores(s, steps)
     assert [(d.joint, d.kind) for d in sup.detections] == [(2, "full"), (3, "full")]
     assert 0 < sup.detections[0].detected_step - 4700 <= 10

@@ -14,6 +14,7 @@ import pytest
 
 import ft_bringup.direct_runner as direct_runner
 from ft_msgs_py.codes import Stage
+from ft_scenario.model import ModelError
 from ft_scenario.scenario import load_scenario
 from ft_supervisor.planner_core import build_planner_core
 
@@ -27,18 +28,18 @@ EE_RMS_AFTER_RECOVERY_M = 0.48e-3
 @pytest.mark.parametrize("name", PARALLEL)
 def test_parallel_scenarios_load(name: str) -> None:
     s = load_scenario(name)
-    robot = s["robot"]
-    assert robot["kind"] == "fivebar" and robot["base_separation_m"] == 0.5 and robot["leg2_elbow"] == 1
-    assert s["trajectory"]["joints"] == ["leg1_phi1", "leg1_phi2"]
-    assert s["controller"]["model_error"] == {"inertia": 0.01, "com": 0.01, "mass": 0.0}
-    assert s["controller"]["gains"] == ("II" if name == "parallel_gain2" else "I")
-    faults = [(f["joint"], f["time_s"], f["kind"]) for f in s["faults"]]
+    robot = s.robot
+    assert robot.kind == "fivebar" and robot.base_separation_m == 0.5 and robot.leg2_elbow == 1
+    assert s.trajectory.joints == ("leg1_phi1", "leg1_phi2")
+    assert s.controller.model_error == ModelError(inertia=0.01, com=0.01, mass=0.0)
+    assert s.controller.gains == ("II" if name == "parallel_gain2" else "I")
+    faults = [(f.joint, f.time_s, f.kind) for f in s.faults]
     if name == "parallel_nominal":
-        assert faults == [] and s["run"]["duration_s"] == 10.0
+        assert faults == [] and s.run.duration_s == 10.0
     else:
         assert faults == [("leg2_phi2", 4.7, "full"), ("leg1_phi2", 6.5, "full")]
-        assert s["detection"]["latency_s"] == 0.2 and s["recovery"]["strategy"] == "failure_point"
-        assert s["run"]["duration_s"] == pytest.approx(11.6)
+        assert s.detection.latency_s == 0.2 and s.recovery.strategy == "failure_point"
+        assert s.run.duration_s == pytest.approx(11.6)
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +115,7 @@ def test_end_effector_tracks_the_path_after_the_last_recovery(paper_run: dict[st
     planner = build_planner_core(scenario)
     t = arrays.time_s
     after = t >= 7.3 - 1e-9  # last recovery end (second failure 6.5 s + 0.2 + 0.1 + 0.5 s)
-    tau = np.minimum(t[after] - 1.6, scenario["trajectory"]["duration_s"])
+    tau = np.minimum(t[after] - 1.6, scenario.trajectory.duration_s)
     ref = np.array([planner.path(float(x))[0][:2] for x in tau])
     err = np.linalg.norm(arrays.ee_pose[after, :2] - ref, axis=1)
     assert err.max() < EE_MAX_AFTER_RECOVERY_M
@@ -173,7 +174,7 @@ def test_homogeneous_term_changes_the_split_not_the_generalised_torque():
     desired = build_planner_core(base).desired(0, sample, mode)
     tau0 = build_controller_core(base).compute(sample, desired, mode)
     tau1 = build_controller_core(eps).compute(sample, desired, mode)
-    s_map = build_manipulator(base["robot"]).dependent_velocity_map(q, (0, 1))
+    s_map = build_manipulator(base.robot).dependent_velocity_map(q, (0, 1))
     assert np.allclose(s_map.T @ tau0, s_map.T @ tau1, atol=1e-9)
     assert not np.allclose(tau0, tau1)
     assert tau0[3] == 0.0 and tau1[3] == 0.0

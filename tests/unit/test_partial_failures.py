@@ -30,7 +30,7 @@ def test_the_readme_partial_example_no_longer_diverges(tmp_path):
     assert s["success"] is True and s["safe_stop"] is None
     rec = load_run(tmp_path / "run.mcap")
     assert np.all(np.isfinite(rec.command)) and float(np.abs(rec.command).max()) < 500.0
-    phi3 = rec.scenario["robot"]["joint_names"].index("phi3")
+    phi3 = rec.scenario.robot.joint_names.index("phi3")
     late = rec.time_s > 5.0
     # the delivered torque is half the command: the controller asks twice what it wants delivered
     assert np.allclose(rec.effort[1:][late[1:], phi3], 0.5 * rec.command[:-1][late[1:], phi3])

@@ -9,31 +9,32 @@ import pickle
 
 import numpy as np
 import pytest
+import yaml
 
 from ft_scenario import model
-from ft_scenario.scenario import SCHEMA, dump_scenario, load, load_scenario, shipped_scenarios, validate
+from ft_scenario.scenario import SCHEMA, dump_scenario, load_scenario, shipped_scenarios, validate_scenario
 from ft_sim.actuators import ActuatorFault
 from ft_supervisor.supervisor_core import build_supervisor_core
 
 
 @pytest.mark.parametrize("name", shipped_scenarios())
 def test_plain_round_trip_and_dump(name, tmp_path):
-    s = load(name)
+    s = load_scenario(name)
     plain = s.to_dict()
-    assert plain == load_scenario(name)
-    assert validate(plain) == s and validate(s) == s  # a filled scenario validates to itself
+    assert validate_scenario(plain) == s and validate_scenario(s) == s  # a filled scenario validates to itself
     dump_scenario(s, tmp_path / "scenario.yaml")
-    assert load(str(tmp_path / "scenario.yaml")) == s
-    assert pickle.loads(pickle.dumps(s)) == s and hash(s) == hash(validate(plain))
+    assert yaml.safe_load((tmp_path / "scenario.yaml").read_text()) == plain
+    assert load_scenario(str(tmp_path / "scenario.yaml")) == s
+    assert pickle.loads(pickle.dumps(s)) == s and hash(s) == hash(validate_scenario(plain))
 
 
 def test_typed_values_are_immutable_tuples():
-    s = load("parallel_paper")
+    s = load_scenario("parallel_paper")
     assert isinstance(s.robot.joint_names, tuple) and isinstance(s.faults, tuple)
     assert s.faults[0] == model.Fault("leg2_phi2", 4.7, "full", 0.0, math.inf)
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.run.dt_s = 0.002  # type: ignore[misc]
-    g = load("serial_paper_gain1", ["controller.gains={kv: [1, 2, 3, 4], kp: 2, ki: 3}"]).controller.gains
+    g = load_scenario("serial_paper_gain1", ["controller.gains={kv: [1, 2, 3, 4], kp: 2, ki: 3}"]).controller.gains
     assert g == model.Gains((1.0, 2.0, 3.0, 4.0), 2.0, 3.0)
 
 
@@ -58,12 +59,12 @@ def test_schema_is_read_from_the_typed_sections():
 
 @pytest.mark.parametrize("name", ["serial_paper_gain1", "parallel_paper", "serial_observer_gain1"])
 def test_derived_values_match_the_cores(name):
-    s = load(name, ["run.dt_s=0.0007"])  # a step that does not divide the times evenly
+    s = load_scenario(name, ["run.dt_s=0.0007"])  # a step that does not divide the times evenly
     assert s.num_steps == int(round(s.run.duration_s / s.run.dt_s))
     assert s.run.dt_ns == 700_000
     for fault, onset, j in zip(s.faults, s.onset_steps, s.fault_joints, strict=True):
         assert onset == ActuatorFault(j, fault.time_s, fault.kind).onset_step(s.run.dt_s)
         assert s.robot.joint_names[j] == fault.joint
-    theirs = build_supervisor_core(load_scenario(name, ["run.dt_s=0.0007"])).initial_mode()
+    theirs = build_supervisor_core(s).initial_mode()
     np.testing.assert_array_equal(s.initial_mode().to_array(), theirs.to_array())
     assert np.array(s.initial_active).sum() == len(s.trajectory.joints)

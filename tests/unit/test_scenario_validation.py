@@ -69,7 +69,7 @@ def test_missing_scenario_and_bad_yaml(tmp_path, capsys):
 
 
 def test_defaults_are_filled_and_stable():
-    s = load_scenario("serial_paper_gain1")
+    s = load_scenario("serial_paper_gain1").to_dict()
     assert s["run"]["dt_s"] == 0.001
     assert s["run"]["duration_s"] == pytest.approx(10.8)  # 10 s path + 0.8 s of failure_point delay
     assert s["faults"][0] == {"joint": "phi3", "time_s": 4.7, "kind": "full", "effectiveness": 0.0,
@@ -81,7 +81,7 @@ def test_defaults_are_filled_and_stable():
 
 def test_every_shipped_scenario_loads():
     for name in shipped_scenarios():
-        assert load_scenario(name)["name"] == name
+        assert load_scenario(name).name == name
 
 
 def test_cli_binary_reports_one_line_not_a_traceback(tmp_path):

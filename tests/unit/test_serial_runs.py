@@ -76,7 +76,7 @@ def test_paper_latency_refuses_an_unreachable_recovery(gain1):
 
 def test_locked_joint_velocity_zero_after_stage_two(gain1_fast):
     rec = load_run(gain1_fast / "run.mcap")
-    phi3 = rec.scenario["robot"]["joint_names"].index("phi3")
+    phi3 = rec.scenario.robot.joint_names.index("phi3")
     after = rec.time_s >= 4.82
     assert np.all(rec.velocity[after, phi3] == 0.0)
     assert np.ptp(rec.position[after, phi3]) == 0.0

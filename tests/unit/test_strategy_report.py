@@ -19,10 +19,10 @@ def test_every_planned_run_is_a_valid_scenario() -> None:
                                                                    "phi4": 4.5}}, [])
     assert len(plan) == len(BASES) * len(STRATEGY_SETS) + 2
     for label, name, sets in plan:
-        assert load_scenario(name, sets)["recovery"]["strategy"] in ("failure_point", "reposition")
+        assert load_scenario(name, sets).recovery.strategy in ("failure_point", "reposition")
         assert label.startswith(name)
     limited = load_scenario(plan[-1][1], plan[-1][2])
-    assert limited["robot"]["torque_limits_nm"] == [91.6, 55.8, 29.4, 9.0]
+    assert limited.robot.torque_limits_nm == (91.6, 55.8, 29.4, 9.0)
     assert limits_plan(None, []) == []
 
 

@@ -3,7 +3,7 @@ fault does not change the key, anything that drives the fault-free run does; dis
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +60,7 @@ def test_key_changes_with_what_drives_the_fault_free_run(change: str) -> None:
 def test_normalised_twin_runs_like_the_scenario_without_its_faults() -> None:
     s = load_scenario("serial_paper_gain1", [*SHORT, "detection.latency_s=0.05", "recovery.strategy=rejoin",
                                              "brake.max_torque_nm=50", "recovery.emergency_reference=decelerate"])
-    plain = copy.deepcopy(s)
-    plain["faults"] = []
+    plain = dataclasses.replace(s, faults=())
     assert np.array_equal(simulate(plain).effort, twin_cache.twin_effort(s))
 
 

@@ -132,11 +132,11 @@ class _Drawing:
         self.fig = plt.figure(figsize=(w / DPI, h / DPI), dpi=DPI)
         ax = self.fig.add_axes((0.08, 0.32, 0.60, 0.56))
         strip = self.fig.add_axes((0.08, 0.08, 0.89, 0.14))
-        name = rec.scenario["name"] or rec.path.parent.name
-        latency = rec.scenario["detection"]["latency_s"]
+        name = rec.scenario.name or rec.path.parent.name
+        latency = rec.scenario.detection.latency_s
         self.fig.text(0.5, 0.975, f"{name}: {_outcome(rec)}", ha="center", va="top", fontsize=12,
                       fontweight="bold")
-        self.fig.text(0.5, 0.925, f"{rec.scenario['robot']['kind']} arm, failure detected "
+        self.fig.text(0.5, 0.925, f"{rec.scenario.robot.kind} arm, failure detected "
                       f"{latency * 1e3:.0f} ms after it begins", ha="center", va="top", fontsize=9)
         pts = np.concatenate([np.concatenate([f.segments.reshape(-1, 2) for f in frames]), original[:, :2]])
         lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -223,7 +223,7 @@ class _Drawing:
 def render_frames(rec: RunRecord, plan: AnimationPlan, fps: int = FPS,
                   size_px: tuple[int, int] = SIZE_PX) -> list[Image.Image]:
     """The animation's frames as RGB images."""
-    view = ArmViewCore(rec.scenario["robot"], rec.dt_s, rate_hz=1.0 / max(rec.dt_s, 1e-9))
+    view = ArmViewCore(rec.scenario.robot, rec.dt_s, rate_hz=1.0 / max(rec.dt_s, 1e-9))
     steps = [min(int(round(t / rec.dt_s)), len(rec.time_s) - 1) for t in plan.times]
     health = truth_health(rec)
     stages = display_stages(rec)
@@ -238,7 +238,7 @@ def render_frames(rec: RunRecord, plan: AnimationPlan, fps: int = FPS,
     timeline = failure_timeline(rec)
     ref = reference_path(rec, reference_path_time(rec, timeline))
     deviation_mm = 1e3 * np.linalg.norm(rec.ee_pose[:, :2] - ref[:, :2], axis=1)
-    original = reference_path(rec, np.linspace(0, rec.scenario["trajectory"]["duration_s"], 300))
+    original = reference_path(rec, np.linspace(0, rec.scenario.trajectory.duration_s, 300))
     drawing = _Drawing(rec, view, frames, deviation_mm, original, size_px)
     images = []
     try:

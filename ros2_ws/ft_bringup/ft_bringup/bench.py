@@ -178,9 +178,9 @@ def run_bench(args: argparse.Namespace) -> int:
     from ft_scenario.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, list(args.overrides))
-    dt = float(scenario["run"]["dt_s"])
-    steps = int(round(float(scenario["run"]["duration_s"]) / dt))
-    n = len(scenario["robot"]["joint_names"])
+    dt = float(scenario.run.dt_s)
+    steps = scenario.num_steps
+    n = len(scenario.robot.joint_names)
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"ft bench: {args.scenario}, {steps} steps of {dt * 1e3:g} ms with recording, {n} joints; "
           f"{os.cpu_count()} CPUs, load average before: {load}", flush=True)

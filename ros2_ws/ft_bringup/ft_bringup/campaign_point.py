@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from ft_scenario.model import Scenario
+
 STATUS_OK, STATUS_NON_FINITE, STATUS_ERROR = "ok", "non_finite", "error"
 
 
@@ -51,7 +53,7 @@ def _non_finite(arrays: Any) -> str | None:
     return None
 
 
-def run_point(scenario: Mapping[str, Any], point: str, log_dir: str | None = None) -> dict[str, Any]:
+def run_point(scenario: Scenario, point: str, log_dir: str | None = None) -> dict[str, Any]:
     """Run one filled scenario; ``log_dir``: keep its run.mcap, summary.json and scenario.yaml there."""
     from ft_bringup.direct_runner import simulate  # noqa: PLC0415
     from ft_bringup.summary import compute_summary  # noqa: PLC0415

@@ -40,12 +40,13 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ft_scenario.model import Scenario
 from ft_scenario.scenario import (
     SCENARIO_PACKAGE,
     ScenarioError,
-    _plain,
     apply_override,
     resolve_scenario_path,
+    to_plain,
     validate_scenario,
 )
 
@@ -66,7 +67,7 @@ class Point:
 
     index: int
     values: dict[str, Any]
-    scenario: dict[str, Any]
+    scenario: Scenario
     point_id: str
 
 
@@ -111,9 +112,9 @@ def resolve_spec_path(name_or_path: str) -> Path:
     return candidate
 
 
-def point_id(scenario: Mapping[str, Any]) -> str:
+def point_id(scenario: Scenario) -> str:
     """SHA-256 (hex) of a filled scenario as canonical JSON."""
-    text = json.dumps(scenario, sort_keys=True, separators=(",", ":"))  # filled scenarios are plain JSON
+    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -125,7 +126,7 @@ def override_item(key: str, value: Any) -> str:
         if exponent and "." not in mantissa:  # YAML 1.1 reads 1e-05 as a string, 1.0e-05 as a float
             text = f"{mantissa}.0e{exponent}"
         return f"{key}={text}"
-    text = yaml.safe_dump(_plain(value), default_flow_style=True, width=1 << 30).strip()
+    text = yaml.safe_dump(to_plain(value), default_flow_style=True, width=1 << 30).strip()
     if text.endswith("\n..."):
         text = text[:-4].strip()
     elif text.endswith("..."):
@@ -227,7 +228,7 @@ def _base_tree(base: Any, spec_path: Path) -> tuple[str, dict[str, Any]]:
     return str(path), raw
 
 
-def _filled(raw: dict[str, Any], items: list[str], source: str) -> dict[str, Any]:
+def _filled(raw: dict[str, Any], items: list[str], source: str) -> Scenario:
     tree = copy.deepcopy(raw)
     for item in items:
         apply_override(tree, item, source)
@@ -290,7 +291,7 @@ def load_campaign(name_or_path: str) -> Campaign:
     return campaign
 
 
-def _check(raw: dict[str, Any], items: list[str], source: str, where: str) -> dict[str, Any]:
+def _check(raw: dict[str, Any], items: list[str], source: str, where: str) -> Scenario:
     try:
         return _filled(raw, items, source)
     except ScenarioError as exc:

@@ -60,7 +60,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         output_paths.check_out_dir(args.out, create=False)
     scenario = load_scenario(args.scenario, args.overrides)
     out = Path(args.out) if args.out is not None else output_paths.default_out_dir(
-        scenario["name"] or Path(args.scenario).stem)
+        scenario.name or Path(args.scenario).stem)
     output_paths.check_out_dir(out, create=False)
     run_budget.check_budget(scenario, out, source=args.scenario)
     output_paths.check_out_dir(out)

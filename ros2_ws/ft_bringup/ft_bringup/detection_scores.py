@@ -18,17 +18,18 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ft_scenario.model import Scenario
+
 UNISOLATED_PREFIX = "failure detected but not isolated"
 
 
-def true_failures(scenario: Mapping[str, Any]) -> list[dict[str, Any]]:
+def true_failures(scenario: Scenario) -> list[dict[str, Any]]:
     """The scenario's faults as the plant applies them, by onset step."""
-    dt = scenario["run"]["dt_s"]
+    dt = scenario.run.dt_s
     out = []
-    for f in scenario["faults"]:
-        k = int(round(f["time_s"] / dt))
-        eff = 0.0 if f["kind"] == "full" else float(f["effectiveness"])
-        out.append({"joint": f["joint"], "kind": f["kind"], "effectiveness": eff, "onset_step": k,
+    for f, k in zip(scenario.faults, scenario.onset_steps, strict=True):
+        eff = 0.0 if f.kind == "full" else float(f.effectiveness)
+        out.append({"joint": f.joint, "kind": f.kind, "effectiveness": eff, "onset_step": k,
                     "onset_time_s": round(k * dt, 9), "is_failure": eff < 1.0})
     return sorted(out, key=lambda x: x["onset_step"])
 
@@ -48,9 +49,9 @@ def detections(events: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def score(scenario: Mapping[str, Any], events: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def score(scenario: Scenario, events: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Per true failure its first detection, and the false alarms (see the module docstring)."""
-    dt = scenario["run"]["dt_s"]
+    dt = scenario.run.dt_s
     truth = [t for t in true_failures(scenario) if t["is_failure"]]
     first: dict[int, dict[str, Any]] = {}
     owner: dict[str, int] = {}

@@ -13,7 +13,7 @@ import json
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import convert
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
 from ft_msgs_py.topics import DIAGNOSTICS_PERIOD_STEPS
+from ft_scenario.model import Scenario
 from ft_sim.arm_view import build_arm_view, step_markers
 from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.planner_core import build_planner_core
@@ -55,10 +56,10 @@ class SimulationArrays:
     events: list[dict[str, Any]] | None = None
     summary_inputs: SummaryInputs | None = None  # what its log carries for the summary (with a log)
 
-    def record(self, scenario: Mapping[str, Any], log_path: str | Path | None = None) -> RunRecord:
+    def record(self, scenario: Scenario, log_path: str | Path | None = None) -> RunRecord:
         """The run as ``load_run`` reads it from its log (the same summary; ``test_fast_report``)."""
         run_end = self.events[-1] if self.events else {}
-        return RunRecord(Path(log_path or ""), dict(scenario), float(scenario["run"]["dt_s"]), self.time_s,
+        return RunRecord(Path(log_path or ""), scenario, float(scenario.run.dt_s), self.time_s,
                          self.position, self.velocity, self.effort, self.command, self.ee_pose, self.mode,
                          self.desired, list(self.events or []), complete=True, run_info=run_end,
                          summary_inputs=self.summary_inputs)
@@ -69,7 +70,7 @@ def _as_logged(event: dict[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(event, sort_keys=True))
 
 
-def simulate(scenario: Mapping[str, Any], log_path: str | Path | None = None,
+def simulate(scenario: Scenario, log_path: str | Path | None = None,
              progress: Progress | None = None) -> SimulationArrays:
     """Run the scenario; write the MCAP log to ``log_path`` if given."""
     sim = build_simulator_core(scenario)
@@ -177,12 +178,12 @@ def stderr_progress(label: str) -> Progress:
     return show
 
 
-def run_direct(scenario: Mapping[str, Any], out_dir: str | Path, progress: Progress | None = None) -> float:
+def run_direct(scenario: Scenario, out_dir: str | Path, progress: Progress | None = None) -> float:
     """Run into ``out_dir/run.mcap``; returns the loop's wall time [s]."""
     return run_direct_arrays(scenario, out_dir, progress).wall_time_s
 
 
-def run_direct_arrays(scenario: Mapping[str, Any], out_dir: str | Path,
+def run_direct_arrays(scenario: Scenario, out_dir: str | Path,
                       progress: Progress | None = None) -> SimulationArrays:
     """Run into ``out_dir/run.mcap``; returns the run's arrays (``SimulationArrays.record``)."""
     out = Path(out_dir)

@@ -37,10 +37,10 @@ def _shade(ax: plt.Axes, rec: RunRecord) -> None:
 
 
 def _label(rec: RunRecord) -> str:
-    g = rec.scenario["controller"]["gains"]
-    me = rec.scenario["controller"]["model_error"]
+    g = rec.scenario.controller.gains
+    me = rec.scenario.controller.model_error
     gains = f"gains {g}" if isinstance(g, str) else "gains custom"
-    return f"{rec.scenario['name']} ({gains}, err I {me['inertia']:.0%} CoM {me['com']:.0%})"
+    return f"{rec.scenario.name} ({gains}, err I {me.inertia:.0%} CoM {me.com:.0%})"
 
 
 def ee_kinematics(rec: RunRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -55,7 +55,7 @@ def ee_kinematics(rec: RunRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def reduced_joint_indices(rec: RunRecord) -> list[int]:
     """The joints the robot keeps after its failures (serial: the unlocked ones)."""
     failed = {f["joint"] for f in failure_timeline(rec)}
-    names = rec.scenario["robot"]["joint_names"]
+    names = rec.scenario.robot.joint_names
     return [i for i, j in enumerate(names) if j not in failed] or list(range(len(names)))
 
 
@@ -87,7 +87,7 @@ def joint_figure(recs: Sequence[RunRecord], joint: int, title: str, path: Path) 
         ax.plot(rec.time_s, np.rad2deg(rec.desired_field("position")[:, joint]), "--", color=line.get_color(),
                 lw=0.9, label="desired")
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"{recs[0].scenario['robot']['joint_names'][joint]} [deg]")
+    ax.set_ylabel(f"{recs[0].scenario.robot.joint_names[joint]} [deg]")
     ax.set_title(title)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
@@ -118,7 +118,7 @@ def path_figure(recs: Sequence[RunRecord], title: str, path: Path) -> Path:
     for rec in recs:
         ax.plot(rec.ee_pose[:, 0], rec.ee_pose[:, 1], lw=1, label=_label(rec))
     rec = recs[0]
-    ref = reference_path(rec, np.linspace(0, rec.scenario["trajectory"]["duration_s"], 400))
+    ref = reference_path(rec, np.linspace(0, rec.scenario.trajectory.duration_s, 400))
     ax.plot(ref[:, 0], ref[:, 1], "k--", lw=0.8, label="original path")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
@@ -132,7 +132,7 @@ def path_figure(recs: Sequence[RunRecord], title: str, path: Path) -> Path:
 def torque_figure(recs: Sequence[RunRecord], title: str, path: Path) -> Path:
     n = recs[0].n
     fig, axes = plt.subplots(n, 1, figsize=(8, 2 * n), sharex=True)
-    names = recs[0].scenario["robot"]["joint_names"]
+    names = recs[0].scenario.robot.joint_names
     for rec in recs:
         for i, ax in enumerate(axes):
             ax.plot(rec.time_s, rec.effort[:, i], lw=0.8, label=_label(rec))
@@ -143,9 +143,9 @@ def run_figures(recs: Sequence[RunRecord], out_dir: Path) -> list[Path]:
     """The paper-style figure set for one run (or several overlaid) into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rec = recs[0]
-    kind = rec.scenario["robot"]["kind"]
+    kind = rec.scenario.robot.kind
     failed = ", ".join(f["joint"] for f in failure_timeline(rec)) or "no failure"
-    names = rec.scenario["robot"]["joint_names"]
+    names = rec.scenario.robot.joint_names
     paths: list[Path] = []
     if kind == "serial":
         letters = "abc"
@@ -161,7 +161,7 @@ def run_figures(recs: Sequence[RunRecord], out_dir: Path) -> list[Path]:
         paths.append(torque_figure(recs, f"Fig. 5(g) applied torques, failure in {failed}",
                                    out_dir / "fig5g_torque.png"))
         paths.append(path_figure(recs, f"End-effector path, failure in {failed}", out_dir / "ee_path.png"))
-        if rec.scenario["controller"]["model_error"]["inertia"] >= 0.05 or len(recs) > 1:
+        if rec.scenario.controller.model_error.inertia >= 0.05 or len(recs) > 1:
             for letter, which in zip("abc", ("position", "velocity", "acceleration"), strict=True):
                 paths.append(ee_figure(recs, which, f"Fig. 7({letter}) end-effector {which}, failure in {failed}",
                                        out_dir / f"fig7{letter}_ee_{which}.png"))

@@ -32,6 +32,7 @@ from ft_bringup import network, process_tools
 from ft_msgs_py import convert
 from ft_msgs_py import topics as T
 from ft_node_runtime import lockstep, node_common
+from ft_scenario.model import Scenario
 
 PROCESS_MODES = ("separate", "composed")
 NODE_MODULES = {
@@ -217,7 +218,7 @@ def node_command(node: str) -> list[str]:
     return process_tools.python_module_argv(NODE_MODULES[node])
 
 
-def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id: int | None = None,
+def run_graph(scenario: Scenario, out_dir: str | os.PathLike, domain_id: int | None = None,
               processes: str = "separate", *, peer_timeout_s: float = 1.0, rate: float = 0.0,
               record: bool = True, hold_at_end: bool = False, write_outputs: bool = True,
               echo: Any = None, stop: node_common.StopRequest | None = None,
@@ -266,14 +267,14 @@ def run_graph(scenario: Mapping[str, Any], out_dir: str | os.PathLike, domain_id
         {"peer_timeout_s": float(peer_timeout_s), "rate": float(rate), "hold_at_end": hold_at_end})
     params = write_params(graph_dir / "params", scenario_file, graph_nodes,
                           mcap_path=mcap_path if record else None, timing_file=timing_file, overrides=overrides)
-    dt = float(scenario["run"]["dt_s"])
-    num_steps = int(round(float(scenario["run"]["duration_s"]) / dt))
+    dt = float(scenario.run.dt_s)
+    num_steps = scenario.num_steps
     label = f"graph[{processes}]"
     from ft_bringup import orphans
 
     orphans.clean_dead_runs()  # segments and temporary folders of runs whose processes are dead
     with graph_domain(domain_id) as dom:
-        print(f"{label}: {scenario.get('name') or 'scenario'}: {num_steps} steps, domain {dom}, "
+        print(f"{label}: {scenario.name or 'scenario'}: {num_steps} steps, domain {dom}, "
               f"output {out}", file=sys.stderr, flush=True)
         from ft_bringup.composed import process_flags
 

@@ -8,6 +8,7 @@ Writes ``OUT/<scenario>/`` for each run (log, summary, figures), overlaid figure
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -87,8 +88,8 @@ def run_paper(out: Path, runner: str = "direct", overrides: Sequence[str] = (), 
         except ScenarioError as exc:
             print(f"ft run paper: {exc}", file=sys.stderr)
             return 2
-        scenario["name"] = label
-        bar.start(label, scenario["run"]["dt_s"])
+        scenario = dataclasses.replace(scenario, name=label)
+        bar.start(label, scenario.run.dt_s)
         summary = run_scenario(scenario, out / label, runner, quiet=True, progress=bar.sim,
                                figures=figures and (label == name or label in RECOVERING_VARIANTS))
         if summary is None:

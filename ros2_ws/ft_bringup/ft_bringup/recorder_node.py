@@ -36,7 +36,6 @@ import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from rclpy.context import Context
 from rclpy.qos import HistoryPolicy, QoSProfile
@@ -48,6 +47,7 @@ from ft_msgs_py import topics as T
 from ft_msgs_py.cdr import stamp_ns
 from ft_msgs_py.message_types import message_class
 from ft_node_runtime import lockstep, node_common
+from ft_scenario.model import Scenario
 
 NODE_NAME = "ft_recorder"
 #: The recorder appends the messages of one log time together (one block of MCAP records: the same
@@ -88,7 +88,7 @@ class RecorderNode(node_common.GraphNode):
 
     def __init__(self, context: Context, topics: Sequence[RecordedTopic] | None = None, *,
                  name: str = NODE_NAME, output_path: str | None = None,
-                 scenario: Mapping[str, Any] | None = None) -> None:
+                 scenario: Scenario | None = None) -> None:
         super().__init__(name, context=context)
         path = str(self.param("output_path", output_path or ""))
         if not path:
@@ -196,7 +196,7 @@ class RecorderNode(node_common.GraphNode):
 
             self.writer.sync()  # every message so far in closed chunks, on disk
             rec = load_run(self.writer.path)
-            if rec.time_s.shape[0] == int(round(rec.scenario["run"]["duration_s"] / rec.dt_s)) + 1:
+            if rec.time_s.shape[0] == rec.scenario.num_steps + 1:
                 log_summary_inputs(self.writer, rec)
         except Exception as exc:  # noqa: BLE001 -- the log itself must still be closed
             print(f"[{self.get_name()}] the summary's inputs were not logged ({type(exc).__name__}: {exc}); "

@@ -37,8 +37,8 @@ def recovery_summary(rec: Any) -> dict[str, Any]:
             failures[-1]["reposition"] = {k: ev.get(k) for k in REPOSITION_START_KEYS}
         elif name == "REPOSITION_END" and failures[-1]["reposition"] is not None:
             failures[-1]["reposition"].update({k: ev.get(k) for k in REPOSITION_END_KEYS})
-    limits = rec.scenario["robot"].get("torque_limits_nm")
-    names = rec.scenario["robot"]["joint_names"]
+    limits = rec.scenario.robot.torque_limits_nm
+    names = rec.scenario.robot.joint_names
     out: dict[str, Any] = {"failures": failures, "torque_limits": None}
     if limits is not None:
         cmd = np.nanmax(np.abs(rec.command), axis=0)

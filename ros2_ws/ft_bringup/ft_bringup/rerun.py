@@ -14,7 +14,6 @@ Exit codes: 0 every decision identical, 1 some differ, 2 bad log or bad ``--set`
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import sys
@@ -29,6 +28,7 @@ from ft_bringup.run_record import RunLogError, RunRecord, load_run
 from ft_msgs_py import topics as T
 from ft_msgs_py.layouts import supervisor_layout
 from ft_msgs_py.samples import FaultTruth, JointSample
+from ft_scenario.model import Scenario
 
 TIMELINE_KEYS = ("joint", "failure", "detected", "emergency_end", "recovery_end")
 
@@ -65,12 +65,12 @@ class RerunResult:
         return self.first_step is None and self.event_diff is None
 
 
-def _scenario_with(scenario: dict[str, Any], overrides: Sequence[str], source: str) -> dict[str, Any]:
-    from ft_scenario.scenario import _plain, apply_override, validate_scenario  # noqa: PLC0415
+def _scenario_with(scenario: Scenario, overrides: Sequence[str], source: str) -> Scenario:
+    from ft_scenario.scenario import apply_override, validate_scenario  # noqa: PLC0415
 
     if not overrides:
         return scenario
-    raw = copy.deepcopy(_plain(scenario))
+    raw = scenario.to_dict()
     for item in overrides:
         apply_override(raw, item, source)
     return validate_scenario(raw, f"{source} (with --set)")

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+
+from ft_scenario.model import Scenario
 
 BYTES_PER_STEP_MEMORY = 8_000
 BYTES_PER_STEP_LOG = 2_500
@@ -36,20 +36,16 @@ def available_memory_bytes() -> int:
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def num_steps(scenario: Mapping[str, Any]) -> int:
-    return int(round(float(scenario["run"]["duration_s"]) / float(scenario["run"]["dt_s"])))
-
-
 def _gb(x: float) -> str:
     return f"{x / 1e9:.3g} GB"
 
 
-def check_budget(scenario: Mapping[str, Any], out: str | os.PathLike, source: str = "scenario",
+def check_budget(scenario: Scenario, out: str | os.PathLike, source: str = "scenario",
                  record: bool = True) -> int:
     """The run's step count, or RunBudgetError if its memory or log would not fit here."""
-    steps = num_steps(scenario)
-    what = (f"{source}: run.duration_s / run.dt_s = {scenario['run']['duration_s']!r} / "
-            f"{scenario['run']['dt_s']!r} s: {steps:.4g} steps")
+    steps = scenario.num_steps
+    what = (f"{source}: run.duration_s / run.dt_s = {scenario.run.duration_s!r} / "
+            f"{scenario.run.dt_s!r} s: {steps:.4g} steps")
     if steps < 1:
         raise RunBudgetError(f"{what}: a run needs at least one step")
     need = steps * BYTES_PER_STEP_MEMORY

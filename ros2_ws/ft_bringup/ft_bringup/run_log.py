@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,7 @@ from ft_msgs_py.cdr import serialize
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_msgs_py.wire import WireEncoder
+from ft_scenario.model import Scenario
 
 SCENARIO_KEY = "scenario_yaml"
 
@@ -38,13 +39,13 @@ def topic_specs() -> list[TopicSpec]:
     return [TopicSpec(t.name, t.type_name, qos_from_rclpy(t.qos)) for t in T.TOPICS]
 
 
-def scenario_metadata(scenario: Mapping[str, Any]) -> dict[str, str]:
-    from ft_scenario.scenario import _plain  # noqa: PLC0415
+def scenario_metadata(scenario: Scenario) -> dict[str, str]:
+    from ft_scenario.scenario import to_plain  # noqa: PLC0415
 
-    return {SCENARIO_KEY: yaml.safe_dump(_plain(scenario), sort_keys=False)}
+    return {SCENARIO_KEY: yaml.safe_dump(to_plain(scenario), sort_keys=False)}
 
 
-def open_run_log(path: str | Path, scenario: Mapping[str, Any]) -> BagWriter:
+def open_run_log(path: str | Path, scenario: Scenario) -> BagWriter:
     """A BagWriter on ``path`` with every topic registered and the scenario in the metadata."""
     return BagWriter(path, topic_specs(), metadata_extra=scenario_metadata(scenario))
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ft_bringup import exit_codes
+from ft_scenario.model import Scenario
 from ft_scenario.scenario import dump_scenario
 
 if TYPE_CHECKING:  # the CLI imports this module: the log reader, rclpy and the cores only when used
@@ -24,7 +25,7 @@ if TYPE_CHECKING:  # the CLI imports this module: the log reader, rclpy and the 
 LOG_NAME = "run.mcap"
 
 
-def write_run_outputs(out_dir: str | Path, scenario: Mapping[str, Any] | None = None,
+def write_run_outputs(out_dir: str | Path, scenario: Scenario | None = None,
                       wall_time_s: float | None = None, runner: str | None = None, figures: bool = True,
                       log_path: str | Path | None = None, record: RunRecord | None = None) -> dict[str, Any]:
     """Write summary.json, scenario.yaml and figures/ into ``out_dir`` from ``record`` (the run's own
@@ -69,7 +70,7 @@ def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id
         from ft_bringup.direct_runner import run_direct_arrays, stderr_progress  # noqa: PLC0415
 
         if progress is None and not quiet:
-            progress = stderr_progress(scenario["name"] or "run")
+            progress = stderr_progress(scenario.name or "run")
         arrays = run_direct_arrays(scenario, out, progress)
         return write_run_outputs(out, scenario, arrays.wall_time_s, runner, figures=figures,
                                  record=arrays.record(scenario, out / LOG_NAME))

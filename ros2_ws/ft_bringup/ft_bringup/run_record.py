@@ -22,6 +22,7 @@ from ft_bringup.summary_inputs import ATTACHMENT_NAME, SummaryInputs, from_attac
 from ft_msgs_py import topics as T
 from ft_msgs_py.foreign import STEP_DIGITS
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
+from ft_scenario.model import Scenario
 from ft_scenario.scenario import ScenarioError, validate_scenario
 
 
@@ -39,7 +40,7 @@ class RunRecord:
     """
 
     path: Path
-    scenario: dict[str, Any]
+    scenario: Scenario
     dt_s: float
     time_s: np.ndarray
     position: np.ndarray
@@ -94,7 +95,7 @@ def load_run(path: str | Path) -> RunRecord:
         raise RunLogError(str(exc)) from None
     except (yaml.YAMLError, ValueError, TypeError, RecursionError) as exc:
         raise RunLogError(f"{p}: the embedded scenario is damaged ({type(exc).__name__})") from None
-    n = len(scenario["robot"]["joint_names"])
+    n = len(scenario.robot.joint_names)
     sup_size, des_size = supervisor_layout(n).size, desired_layout(n).size
     try:
         js = la.decode(scanned.by_topic(T.JOINT_STATES), la.walk_joint_state,
@@ -112,7 +113,7 @@ def load_run(path: str | Path) -> RunRecord:
         raise RunLogError(f"{p}: no /joint_states messages")
     if np.any(js.counts["position"] != n) or np.any(js.counts["velocity"] != n) or np.any(js.counts["effort"] != n):
         raise RunLogError(f"{p}: /joint_states messages without {n} positions, velocities and efforts")
-    dt = scenario["run"]["dt_s"]
+    dt = scenario.run.dt_s
     dt_ns = int(round(dt * 1e9))
     stamps = js.values["sec"][:, 0].astype(np.int64) * 1_000_000_000 + js.values["nanosec"][:, 0].astype(np.int64)
     order = _last_of_each(stamps)
@@ -132,7 +133,7 @@ def load_run(path: str | Path) -> RunRecord:
         o = poses.values["orientation"]
         pose = np.column_stack([poses.values["position"][:, :2], 2.0 * np.arctan2(o[:, 2], o[:, 3])])
         ee_rows[steps[keep]] = pose[keep]
-    expected = int(round(scenario["run"]["duration_s"] / dt)) + 1
+    expected = scenario.num_steps + 1
     return RunRecord(p, scenario, dt, np.arange(count) * dt, pos, vel, eff, cmd, ee_rows, mode_rows, des_rows,
                      events, complete=count == expected and scanned.has_footer,
                      run_info=next((e for e in events if e.get("event") == "RUN_END"), {}),

@@ -81,7 +81,7 @@ def superseded(timeline: list[dict[str, Any]]) -> list[bool]:
 def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.ndarray:
     t = rec.time_s
     tau = t.copy()
-    strategy = rec.scenario["recovery"]["strategy"]
+    strategy = rec.scenario.recovery.strategy
     offset_prev = 0.0
     for f in timeline:
         t_f = f["failure"]
@@ -91,7 +91,7 @@ def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.nd
         after = t >= t_r
         tau[after] = t[after] - f["path_time_offset_s"]
         offset_prev = f["path_time_offset_s"]
-    return np.minimum(tau, rec.scenario["trajectory"]["duration_s"])
+    return np.minimum(tau, rec.scenario.trajectory.duration_s)
 
 
 def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
@@ -135,7 +135,7 @@ def _round(x: float | None, nd: int = 9) -> float | None:
 
 def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: str = "direct") -> dict[str, Any]:
     s = rec.scenario
-    names = s["robot"]["joint_names"]
+    names = s.robot.joint_names
     timeline = failure_timeline(rec)
     tau = reference_path_time(rec, timeline)
     inputs = _inputs(rec, timeline, tau)
@@ -159,10 +159,10 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
                 shock[j] = _round(float(np.max(dev[:, i])), 6)
     safe = [e for e in rec.events if e.get("event") == "SAFE_STOP"]
     max_tau = {j: _round(float(np.nanmax(np.abs(rec.effort[:, i]))), 6) for i, j in enumerate(names)}
-    tol = s["success"]
+    tol = s.success
     finite = bool(np.all(np.isfinite(rec.position)) and np.isfinite(rms) and np.isfinite(final))
-    success = (not safe and finite and rec.complete and final <= tol["final_ee_error_m"]
-               and rms <= tol["rms_ee_error_after_recovery_m"] and (not timeline or last_rec is not None))
+    success = (not safe and finite and rec.complete and final <= tol.final_ee_error_m
+               and rms <= tol.rms_ee_error_after_recovery_m and (not timeline or last_rec is not None))
     first = timeline[0] if timeline else None
     scores = score(s, rec.events)
 
@@ -182,12 +182,12 @@ def compute_summary(rec: RunRecord, wall_time_s: float | None = None, runner: st
         return {k: (None if f is None or f[k] is None else _round(f[k])) for k in keys}
 
     return {
-        "scenario": s["name"],
+        "scenario": s.name,
         "runner": runner,
-        "robot": s["robot"]["kind"],
+        "robot": s.robot.kind,
         "stages": stages(first),
         "failures": [failure_entry(i, f) for i, f in enumerate(timeline)],
-        "detection_method": s["detection"]["method"],
+        "detection_method": s.detection.method,
         "true_failures": scores["true_failures"],
         "false_alarms": len(scores["false_alarms"]),
         "false_alarm_detections": scores["false_alarms"],

@@ -23,6 +23,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from ft_bringup.run_record import RunRecord
+    from ft_scenario.model import Scenario
 
 ATTACHMENT_NAME = "ft_summary_inputs.npz"
 MEDIA_TYPE = "application/x-npz"
@@ -44,7 +45,7 @@ class SummaryInputs:
     twin_effort: np.ndarray
     scenario_sha256: str = ""
 
-    def for_scenario(self, scenario: Any) -> bool:
+    def for_scenario(self, scenario: Scenario) -> bool:
         """Whether these inputs were computed for ``scenario``."""
         return self.scenario_sha256 == scenario_key(scenario)
 
@@ -88,11 +89,9 @@ class SummaryInputs:
         return self.twin_effort
 
 
-def scenario_key(scenario: Any) -> str:
-    """SHA-256 (hex) of a filled scenario (canonical JSON)."""
-    from ft_scenario.scenario import _plain  # noqa: PLC0415
-
-    return hashlib.sha256(json.dumps(_plain(scenario), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+def scenario_key(scenario: Scenario) -> str:
+    """SHA-256 (hex) of a filled scenario (canonical JSON of ``Scenario.to_dict()``)."""
+    return hashlib.sha256(json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def shock_window(time_s: np.ndarray, timeline: list[dict[str, Any]], rows: int) -> np.ndarray:
@@ -106,7 +105,7 @@ def shock_window(time_s: np.ndarray, timeline: list[dict[str, Any]], rows: int) 
     return window
 
 
-def path_poses(scenario: Any, times: np.ndarray) -> np.ndarray:
+def path_poses(scenario: Scenario, times: np.ndarray) -> np.ndarray:
     """The original path's pose at each of ``times`` (the planner's ``path``), shape (len, 3)."""
     from ft_supervisor.planner_core import build_planner_core  # noqa: PLC0415 -- Pinocchio only when computed
 

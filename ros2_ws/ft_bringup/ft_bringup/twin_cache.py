@@ -22,19 +22,17 @@ written atomically, so concurrent workers never read a half-written file). The c
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import os
 import tempfile
 from collections import OrderedDict
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from ft_scenario.scenario import _plain, validate_scenario
+from ft_scenario.model import Scenario
+from ft_scenario.scenario import validate_scenario
 
 #: Scenario sections that act only once an actuator has failed (reset to their defaults in the twin).
 FAILURE_ONLY_SECTIONS = ("detection", "recovery", "brake", "success")
@@ -46,22 +44,22 @@ _memory: OrderedDict[str, np.ndarray] = OrderedDict()
 last_source: str | None = None
 
 
-def twin_scenario(scenario: Mapping[str, Any]) -> dict[str, Any]:
+def twin_scenario(scenario: Scenario) -> Scenario:
     """The fault-free twin of a filled scenario, with every field that cannot act without a fault at
     its default (so that equal twins compare equal). ``run.duration_s`` stays the faulty run's."""
-    twin = copy.deepcopy(_plain(scenario))
+    twin = scenario.to_dict()
     twin["faults"] = []
     twin["name"] = ""
     twin["description"] = ""
     for section in FAILURE_ONLY_SECTIONS:
         twin[section] = {}
-    twin["run"]["duration_s"] = float(scenario["run"]["duration_s"])
+    twin["run"]["duration_s"] = float(scenario.run.duration_s)
     return validate_scenario(twin, "<fault-free twin>")
 
 
-def _steps(scenario: Mapping[str, Any]) -> int:
+def _steps(scenario: Scenario) -> int:
     """Rows of the run's arrays (states 0 .. T)."""
-    return int(round(float(scenario["run"]["duration_s"]) / float(scenario["run"]["dt_s"]))) + 1
+    return scenario.num_steps + 1
 
 
 _CODE_VERSION: str | None = None
@@ -88,10 +86,10 @@ def code_version() -> str:
     return _CODE_VERSION
 
 
-def twin_key(scenario: Mapping[str, Any]) -> str:
+def twin_key(scenario: Scenario) -> str:
     """SHA-256 (hex) of the twin scenario of ``scenario`` without its duration (canonical JSON) and of
     ``code_version``."""
-    twin = _plain(twin_scenario(scenario))
+    twin = twin_scenario(scenario).to_dict()
     twin["run"]["duration_s"] = None
     text = json.dumps(twin, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(f"{code_version()}\n{text}".encode()).hexdigest()
@@ -133,7 +131,7 @@ def _write(directory: Path, key: str, effort: np.ndarray) -> None:
         pass
 
 
-def twin_effort(scenario: Mapping[str, Any]) -> np.ndarray:
+def twin_effort(scenario: Scenario) -> np.ndarray:
     """Applied torque [N m] per step of the fault-free twin of ``scenario`` (read-only array, one row
     per state of the run)."""
     global last_source
