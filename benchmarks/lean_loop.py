@@ -27,10 +27,11 @@ import pinocchio as pin
 
 from ft_bringup import direct_runner
 from ft_robot_models.robots import serial_dynamics
+from ft_scenario.model import Scenario
 from ft_scenario.scenario import load_scenario
 
 
-def lean_loop(scenario: dict) -> float:
+def lean_loop(scenario: Scenario) -> float:
     """Wall time [s] of the lean loop for the scenario's steps."""
     dyn = serial_dynamics(scenario.robot)
     model, data = dyn.model, dyn.model.createData()

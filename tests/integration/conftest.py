@@ -21,6 +21,7 @@ import pytest
 
 from ft_bringup import graph_runner, process_tools
 from ft_node_runtime import lockstep, node_common
+from ft_scenario.model import Scenario
 
 os.environ.update(process_tools.LOCALHOST_DISCOVERY)  # the test process's own nodes: localhost only
 
@@ -117,7 +118,7 @@ class Observer:
 class LaunchedGraph:
     """The separate-process graph of one scenario, started by a test (not through ``run_graph``)."""
 
-    def __init__(self, root: Path, domain_id: int, scenario: dict[str, Any], *, observer: bool = True,
+    def __init__(self, root: Path, domain_id: int, scenario: Scenario, *, observer: bool = True,
                  peer_timeout_s: float = RELAXED_PEER_TIMEOUT_S, record: bool = True) -> None:
         from ft_scenario.scenario import dump_scenario
 
@@ -194,7 +195,7 @@ def launch_graph(tmp_path: Path) -> Iterator[Callable[..., LaunchedGraph]]:
     test."""
     graphs: list[LaunchedGraph] = []
 
-    def start(scenario: dict[str, Any], domain_id: int, **kwargs: Any) -> LaunchedGraph:
+    def start(scenario: Scenario, domain_id: int, **kwargs: Any) -> LaunchedGraph:
         g = LaunchedGraph(tmp_path / f"graph{len(graphs)}", domain_id, scenario, **kwargs)
         graphs.append(g)
         return g.start()

@@ -19,6 +19,7 @@ from ft_msgs_py import convert
 from ft_msgs_py import foreign as foreign_rule
 from ft_msgs_py import topics as T
 from ft_node_runtime import node_common
+from ft_scenario.model import Scenario
 
 pytestmark = pytest.mark.graph
 
@@ -29,7 +30,7 @@ class Intruder:
     """An outside node (own Context) that publishes a plain [500, ...] command (what ``ros2 topic pub``
     sends) and a mode with a far step every 20 ms until stopped."""
 
-    def __init__(self, domain_id: int, scenario: dict[str, Any]) -> None:
+    def __init__(self, domain_id: int, scenario: Scenario) -> None:
         from std_msgs.msg import Float64MultiArray
 
         self.context = node_common.init_context([], domain_id=domain_id)

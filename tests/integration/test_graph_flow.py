@@ -15,13 +15,14 @@ from ft_bringup import graph_runner
 from ft_bringup.bag import decode, read_messages
 from ft_msgs_py import topics as T
 from ft_msgs_py.convert import stamp_ns, step_time_ns
+from ft_scenario.model import Scenario
 
 pytestmark = pytest.mark.graph
 
 
 @dataclass
 class Run:
-    scenario: dict[str, Any]
+    scenario: Scenario
     num_steps: int
     dt_ns: int
     sim_rc: int | None

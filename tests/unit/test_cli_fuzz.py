@@ -22,6 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ft_bringup import cli, exit_codes
+from ft_scenario.model import Scenario
 from ft_scenario.scenario import SCHEMA, resolve_scenario_path, shipped_scenarios
 
 FULL = os.environ.get("FT_FUZZ") == "full"
@@ -139,7 +140,7 @@ def _stub_run(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     """``run_scenario`` replaced: the fuzz of files checks everything before a run; real runs below."""
     ran: list[int] = []
 
-    def fake(scenario: dict[str, Any], out: Path, *args: Any, **kwargs: Any) -> dict[str, Any]:
+    def fake(scenario: Scenario, out: Path, *args: Any, **kwargs: Any) -> dict[str, Any]:
         ran.append(1)
         return {k: None for k in ("scenario", "stages", "peak_ee_deviation_m", "ee_rms_error_after_recovery_m",
                                   "final_ee_error_m", "success", "safe_stop", "wall_time_s")}

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ft_bringup import process_tools
+from ft_scenario.model import Scenario
 
 PING_TOPIC = "/ft_bench/ping"
 PONG_TOPIC = "/ft_bench/pong"
@@ -156,7 +157,7 @@ def _children_cpu_s() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _graph_run(scenario: dict, out_dir: Path, domain_id: int | None, processes: str,
+def _graph_run(scenario: Scenario, out_dir: Path, domain_id: int | None, processes: str,
                intra_process: bool = True) -> tuple[int, Measurement]:
     """(exit code, measurement) of one graph run with recording."""
     from ft_bringup.graph_runner import run_graph

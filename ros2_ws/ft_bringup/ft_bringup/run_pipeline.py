@@ -58,7 +58,7 @@ def write_run_outputs(out_dir: str | Path, scenario: Scenario | None = None,
     return summary
 
 
-def run_scenario(scenario: dict, out: Path, runner: str = "direct", *, domain_id: int | None = None,
+def run_scenario(scenario: Scenario, out: Path, runner: str = "direct", *, domain_id: int | None = None,
                  processes: str = "separate", figures: bool = True, quiet: bool = False,
                  progress: Callable[[int, int, str], None] | None = None) -> dict | None:
     """Run one scenario with either runner and write its outputs; returns the summary (None if the run
