@@ -51,7 +51,7 @@ def test_killed_controller_triggers_the_safe_brake(graph_api: Any, launch_graph:
     assert T.CONTROLLER_NODE in stage[0].message and "peer timeout" in stage[0].message
     assert "every joint braked" in stage[0].message
     actuators = [{kv.key: kv.value for kv in st.values} for st in reports if "actuator" in st.name]
-    assert [a["joint"] for a in actuators] == scenario.robot.joint_names
+    assert [a["joint"] for a in actuators] == list(scenario.robot.joint_names)
     assert all(a["health"] == ActuatorHealth.HEALTHY.name for a in actuators)  # nominal run: no fault
     events = [json.loads(m.data) for m in obs.decoded(T.EVENTS)]
     timeout = [e for e in events if e["event"] == "PEER_TIMEOUT"]
