@@ -17,11 +17,9 @@ from typing import Any
 
 import yaml
 
-from ft_scenario.model import (  # noqa: F401 -- GAIN_SETS and the joint names are read from here too
-    FIVEBAR_JOINTS,
+from ft_scenario.model import (
     GAIN_SETS,
     ROBOT_DEFAULTS,
-    SERIAL_JOINTS,
     TRAJECTORY_DEFAULTS,
     F,
     Fault,
