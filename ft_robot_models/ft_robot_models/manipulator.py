@@ -43,6 +43,7 @@ class SerialManipulator:
         self.joint_names = dynamics.joint_names
         self._viscous = None if friction_viscous is None else np.asarray(friction_viscous, dtype=float)
         self._coulomb = None if friction_coulomb is None else np.asarray(friction_coulomb, dtype=float)
+        self._all = tuple(range(self.n))
         self._reduced_key: tuple | None = None
         self._reduced: RobotDynamics = dynamics
 
@@ -56,6 +57,10 @@ class SerialManipulator:
     def controlled_dynamics(
         self, q: np.ndarray, qd: np.ndarray, controlled: tuple[int, ...], locked: Mapping[int, float]
     ) -> tuple[np.ndarray, np.ndarray]:
+        if not locked:  # the healthy arm: every joint free, the full model, no gathers
+            if tuple(controlled) != self._all:
+                raise ValueError(f"serial robot: controlled joints {controlled} must be the free joints {self._all}")
+            return self._full_dynamics(q, qd)
         free = tuple(i for i in range(self.n) if i not in locked)
         if tuple(controlled) != free:
             raise ValueError(f"serial robot: controlled joints {controlled} must be the free joints {free}")
@@ -70,9 +75,21 @@ class SerialManipulator:
             h = h + self._coulomb[idx] * np.tanh(qdf / COULOMB_SMOOTHING_RAD_S)
         return m, h
 
+    def _full_dynamics(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``controlled_dynamics`` with nothing locked (the same numbers as with the gathers)."""
+        m = self.dynamics.mass_matrix(q)
+        h = self.dynamics.bias(q, qd)
+        if self._viscous is not None:
+            h = h + self._viscous * qd
+        if self._coulomb is not None:
+            h = h + self._coulomb * np.tanh(qd / COULOMB_SMOOTHING_RAD_S)
+        return m, h
+
     def distribute(
         self, tau_c: np.ndarray, q: np.ndarray, controlled: tuple[int, ...], weights: np.ndarray
     ) -> np.ndarray:
+        if tuple(controlled) == self._all:  # every joint controlled
+            return np.array(tau_c, dtype=float)
         tau = np.zeros(self.n)
         tau[list(controlled)] = tau_c
         return tau

@@ -33,7 +33,7 @@ class RobotDynamics:
         self.n = model.nq
         self.tip_frame = tip_frame
         self._tip_id = model.getFrameId(tip_frame)
-        self._lower = np.tril_indices(self.n, -1)
+        self._lower_mask = np.tri(self.n, k=-1, dtype=bool)
 
     @classmethod
     def from_urdf(
@@ -51,7 +51,7 @@ class RobotDynamics:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), symmetric (n, n)."""
         m = pin.crba(self.model, self.data, q).copy()  # CRBA fills the upper triangle only
-        m[self._lower] = m.T[self._lower]
+        np.copyto(m, m.T, where=self._lower_mask)  # the lower from the upper (never written)
         return m
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
