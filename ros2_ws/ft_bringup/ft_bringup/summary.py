@@ -102,7 +102,7 @@ def reference_path(rec: RunRecord, tau: np.ndarray) -> np.ndarray:
         if ref is not None:
             return ref
     times, where = np.unique(tau, return_inverse=True)
-    return summary_inputs.path_poses(rec.scenario, times)[where.reshape(-1)]
+    return summary_inputs.path_poses(rec.scenario, times, summary_inputs.planned_poses(rec))[where.reshape(-1)]
 
 
 def summary_inputs_of(rec: RunRecord) -> SummaryInputs:

@@ -16,6 +16,7 @@ import hashlib
 import io
 import json
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -105,12 +106,30 @@ def shock_window(time_s: np.ndarray, timeline: list[dict[str, Any]], rows: int) 
     return window
 
 
-def path_poses(scenario: Scenario, times: np.ndarray) -> np.ndarray:
-    """The original path's pose at each of ``times`` (the planner's ``path``), shape (len, 3)."""
-    from ft_supervisor.planner_core import build_planner_core  # noqa: PLC0415 -- Pinocchio only when computed
+def path_poses(scenario: Scenario, times: np.ndarray,
+               planned: Mapping[float, np.ndarray] | None = None) -> np.ndarray:
+    """The original path's pose at each of ``times`` (the planner's ``path``), shape (len, 3); a time
+    in ``planned`` (``planned_poses``: what the planner computed during the run, the same ``path``)
+    is taken from there, and the planner is built only for the others."""
+    planned = planned or {}
+    values = times.tolist()
+    missing = [x for x in values if x not in planned]
+    if missing:
+        from ft_supervisor.planner_core import build_planner_core  # noqa: PLC0415 -- Pinocchio only when computed
 
-    planner = build_planner_core(scenario)
-    return np.array([planner.path(float(x))[0] for x in times]).reshape(len(times), 3)
+        planner = build_planner_core(scenario)
+        planned = {**planned, **{x: planner.path(x)[0] for x in missing}}
+    return np.array([planned[x] for x in values]).reshape(len(values), 3)
+
+
+def planned_poses(rec: RunRecord) -> dict[float, np.ndarray]:
+    """Path time -> path pose of the run's desired rows that carry one (finite path time and pose)."""
+    if rec.desired is None:
+        return {}
+    path_time = rec.desired_field("path_time_s")[:, 0]
+    pose = rec.desired_field("ee_pose")
+    ok = np.isfinite(path_time) & np.isfinite(pose).all(axis=1)
+    return dict(zip(path_time[ok].tolist(), pose[ok], strict=True))
 
 
 def compute(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> SummaryInputs:
@@ -127,7 +146,8 @@ def compute(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> 
         rows = int(twin.shape[0])
         steps = np.flatnonzero(shock_window(rec.time_s, timeline, min(rows, rec.effort.shape[0]))).astype(np.int64)
         effort = np.array(twin[steps])
-    return SummaryInputs(times, path_poses(rec.scenario, times), rows, steps, effort, scenario_key(rec.scenario))
+    poses = path_poses(rec.scenario, times, planned_poses(rec))
+    return SummaryInputs(times, poses, rows, steps, effort, scenario_key(rec.scenario))
 
 
 def from_attachment(data: bytes | None) -> SummaryInputs | None:
