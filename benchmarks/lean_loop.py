@@ -10,7 +10,10 @@ computed torque (exact model, PD on the error), and one RK4 step of the plant wi
 no supervisor, planner, log or bookkeeping. It runs as many steps as the scenario. The direct runner
 runs the scenario with its MCAP log into a temporary directory (``direct_runner.simulate``); both in
 this one process, alternately, ``--repeat`` times; the best of each is compared. Target (issue 13):
-direct runner with log <= 2x the lean loop. ``uptime`` is printed beside the numbers.
+direct runner with log <= 2x the lean loop. ``uptime`` is printed beside the numbers. The ratio of the
+CPU times (``time.process_time`` around the lean loop and around ``simulate``: the direct runner's
+includes opening and closing its log) is printed too: on a machine shared with other work it moves
+less with the load than the wall times do.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from ft_scenario.scenario import load_scenario
 
 
 def lean_loop(scenario: Scenario) -> float:
-    """Wall time [s] of the lean loop for the scenario's steps."""
+    """Wall time [s] of the lean loop for the scenario's steps (``lean_loop.cpu_s``: its CPU time)."""
     dyn = serial_dynamics(scenario.robot)
     model, data = dyn.model, dyn.model.createData()
     dt = scenario.run.dt_s
@@ -43,7 +46,7 @@ def lean_loop(scenario: Scenario) -> float:
     kp, kv = 74.0, 15.0
     q, v = q0.copy(), np.zeros_like(q0)
     rnea, aba = pin.rnea, pin.aba
-    t_start = time.perf_counter()
+    t_start, cpu_start = time.perf_counter(), time.process_time()
     for k in range(steps):
         s = min(k * dt / duration, 1.0)
         p = s ** 4 * (35 - 84 * s + 70 * s * s - 20 * s ** 3)
@@ -59,6 +62,7 @@ def lean_loop(scenario: Scenario) -> float:
         q = q + dt * v + dt * dt / 6.0 * (a1 + a2 + a3)
         v = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
     wall = time.perf_counter() - t_start
+    lean_loop.cpu_s = time.process_time() - cpu_start
     if not np.all(np.isfinite(q)) or np.max(np.abs(q - q1)) > 1e-2:
         raise RuntimeError(f"lean loop did not track: final q {q}, target {q1}")
     return wall
@@ -73,18 +77,23 @@ def main() -> int:
     if scenario.robot.kind != "serial":
         raise SystemExit("lean_loop: the lean loop is written for the serial arm")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
-    lean, direct = [], []
+    lean, direct, lean_cpu, direct_cpu = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
             lean.append(lean_loop(scenario))
+            lean_cpu.append(lean_loop.cpu_s)
+            cpu = time.process_time()
             direct.append(direct_runner.simulate(scenario, Path(tmp) / f"run{i}.mcap").wall_time_s)
-            print(f"run {i + 1}: lean loop {lean[-1]:.3f} s, direct runner with log {direct[-1]:.3f} s")
+            direct_cpu.append(time.process_time() - cpu)
+            print(f"run {i + 1}: lean loop {lean[-1]:.3f} s (CPU {lean_cpu[-1]:.3f} s), direct runner with log "
+                  f"{direct[-1]:.3f} s (CPU {direct_cpu[-1]:.3f} s)")
     ratio = min(direct) / min(lean)
     verdict = "met" if ratio <= 2.0 else "NOT met"
     steps = scenario.num_steps
     print(f"{args.scenario}, {steps} steps: best lean {min(lean):.3f} s ({1e6 * min(lean) / steps:.0f} us/step), "
           f"best direct with log {min(direct):.3f} s ({1e6 * min(direct) / steps:.0f} us/step); "
-          f"ratio {ratio:.2f}, target <= 2: {verdict}")
+          f"ratio {ratio:.2f}, target <= 2: {verdict}; CPU time ratio {min(direct_cpu) / min(lean_cpu):.2f} "
+          f"(best lean {min(lean_cpu):.3f} s, best direct with log {min(direct_cpu):.3f} s)")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     return 0
 

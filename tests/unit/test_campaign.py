@@ -227,7 +227,8 @@ def test_cpu_rate_is_the_runs_an_hour_of_the_worker_cores_at_the_mean_cpu_per_ru
     rows = [{"point_cpu_s": 0.5}, {"point_cpu_s": 1.0}, {"point_cpu_s": None}, {}]
     out = cpu_rate(rows, 2)
     assert out["cpu_runs_per_hour"] == pytest.approx(3600.0 * 2 / 0.75)
-    assert out["cpu"].startswith("0.750 s of worker CPU per run (mean of 2): 9,600 runs/hour on 2")
+    assert out["cpu"].startswith("0.750 s of worker CPU per run (mean of 2, median 0.750 s;")
+    assert "9,600 runs/hour on 2 unshared cores" in out["cpu"]
     assert cpu_rate([{"point_cpu_s": None}], 2) == {}
 
 

@@ -23,6 +23,7 @@ import argparse
 import logging
 import os
 import signal
+import statistics
 import sys
 import threading
 import time
@@ -235,10 +236,11 @@ def cpu_rate(rows: Sequence[dict[str, Any]], threads: int) -> dict[str, Any]:
     cpu = [r["point_cpu_s"] for r in rows if isinstance(r.get("point_cpu_s"), int | float)]
     if not cpu:
         return {}
-    mean = sum(cpu) / len(cpu)
+    mean, median = sum(cpu) / len(cpu), statistics.median(cpu)
     rate = 3600.0 * threads / mean if mean > 0 else 0.0
-    return {"cpu": f"{mean:.3f} s of worker CPU per run (mean of {len(cpu)}): {rate:,.0f} runs/hour on "
-                   f"{threads} unshared cores", "cpu_runs_per_hour": rate}
+    return {"cpu": f"{mean:.3f} s of worker CPU per run (mean of {len(cpu)}, median {median:.3f} s; the mean "
+                   f"includes each worker's first point and twin): {rate:,.0f} runs/hour on {threads} unshared "
+                   "cores", "cpu_runs_per_hour": rate}
 
 
 def _terminate(_signo: int, _frame: Any) -> None:
