@@ -32,6 +32,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
@@ -105,49 +106,61 @@ def _records(data: bytes) -> list[tuple[int, int, int, bytes]]:
             for _, c, m in make_reader(io.BytesIO(data)).iter_messages(log_time_order=False)]
 
 
-def library_messages(schemas: list, channels: list, messages: list) -> tuple[float, bytes]:
-    w, out, cids = _start(Writer, schemas, channels)
-    add = w.add_message
+def _timed(writer: type, schemas: list, channels: list, prepare: Callable[[Any, dict], Callable[[], None]]
+           ) -> tuple[float, bytes]:
+    """Time one way of writing: ``prepare(writer, channel ids)`` (untimed) returns the timed work; the
+    file's finish is timed too. Returns (seconds, the file's bytes)."""
+    w, out, cids = _start(writer, schemas, channels)
+    work = prepare(w, cids)
     t0 = time.perf_counter()
-    for c, t, pub, data in messages:
-        add(cids[c], t, data, pub)
+    work()
     w.finish()
     return time.perf_counter() - t0, out.getvalue()
+
+
+def _one_by_one(messages: list) -> Callable[[Any, dict], Callable[[], None]]:
+    def prepare(w: Any, cids: dict) -> Callable[[], None]:
+        def work() -> None:
+            add = w.add_message
+            for c, t, pub, data in messages:
+                add(cids[c], t, data, pub)
+        return work
+    return prepare
+
+
+def library_messages(schemas: list, channels: list, messages: list) -> tuple[float, bytes]:
+    return _timed(Writer, schemas, channels, _one_by_one(messages))
 
 
 def library_blocks_split(schemas: list, channels: list, messages: list) -> tuple[float, bytes]:
-    w, out, cids = _start(Writer, schemas, channels)
-    groups = _groups(messages, cids)
-    add, head_size, unpack = w.add_message, MESSAGE_HEAD.size, MESSAGE_HEAD.unpack_from
-    t0 = time.perf_counter()
-    for _t, block, records in groups:
-        for channel, offset in records:
-            _, length, _, _, log_time, pub = unpack(block, offset)
-            start = offset + head_size
-            add(channel, log_time, block[start:start + length - 22], pub)
-    w.finish()
-    return time.perf_counter() - t0, out.getvalue()
+    def prepare(w: Any, cids: dict) -> Callable[[], None]:
+        groups = _groups(messages, cids)
+
+        def work() -> None:
+            add, head_size, unpack = w.add_message, MESSAGE_HEAD.size, MESSAGE_HEAD.unpack_from
+            for _t, block, records in groups:
+                for channel, offset in records:
+                    _, length, _, _, log_time, pub = unpack(block, offset)
+                    start = offset + head_size
+                    add(channel, log_time, block[start:start + length - 22], pub)
+        return work
+    return _timed(Writer, schemas, channels, prepare)
 
 
 def fast_messages(schemas: list, channels: list, messages: list) -> tuple[float, bytes]:
-    w, out, cids = _start(FastMessageWriter, schemas, channels)
-    add = w.add_message
-    t0 = time.perf_counter()
-    for c, t, pub, data in messages:
-        add(cids[c], t, data, pub)
-    w.finish()
-    return time.perf_counter() - t0, out.getvalue()
+    return _timed(FastMessageWriter, schemas, channels, _one_by_one(messages))
 
 
 def fast_blocks(schemas: list, channels: list, messages: list) -> tuple[float, bytes]:
-    w, out, cids = _start(FastMessageWriter, schemas, channels)
-    groups = _groups(messages, cids)
-    add = w.add_message_block
-    t0 = time.perf_counter()
-    for t, block, records in groups:
-        add(block, t, records)
-    w.finish()
-    return time.perf_counter() - t0, out.getvalue()
+    def prepare(w: Any, cids: dict) -> Callable[[], None]:
+        groups = _groups(messages, cids)
+
+        def work() -> None:
+            add = w.add_message_block
+            for t, block, records in groups:
+                add(block, t, records)
+        return work
+    return _timed(FastMessageWriter, schemas, channels, prepare)
 
 
 WAYS: dict[str, Callable[[list, list, list], tuple[float, bytes]]] = {

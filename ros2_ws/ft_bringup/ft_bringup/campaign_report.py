@@ -114,11 +114,25 @@ def _cell_grid(rows: Sequence[dict[str, Any]], joint_key: str, onset_key: str, j
     return success, peak
 
 
-def _heatmaps(rows: Sequence[dict[str, Any]], axes: dict[str, list], fig_dir: Path) -> list[Path]:
+def _pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (no display)."""
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def _save(plt: Any, fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _heatmaps(rows: Sequence[dict[str, Any]], axes: dict[str, list], fig_dir: Path) -> list[Path]:
+    plt = _pyplot()
     from matplotlib.colors import LogNorm  # noqa: PLC0415
 
     pair = _map_axes(list(axes))
@@ -153,10 +167,7 @@ def _heatmaps(rows: Sequence[dict[str, Any]], axes: dict[str, list], fig_dir: Pa
         name = "success_map.png" if what == "success" else "peak_deviation_map.png"
         fig.suptitle("Recovery success over failed joint x onset" if what == "success"
                      else "Peak end-effector deviation after the failure (median per cell)")
-        fig.tight_layout()
-        fig.savefig(fig_dir / name, dpi=110)
-        plt.close(fig)
-        paths.append(fig_dir / name)
+        paths.append(_save(plt, fig, fig_dir / name))
     return paths
 
 
@@ -164,10 +175,7 @@ def _latency_figure(rows: Sequence[dict[str, Any]], columns: Sequence[str], fig_
     keys = [k for k in columns if k.startswith("detection.")]
     if not keys:
         return []
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    plt = _pyplot()
 
     groups = sorted(_groups(rows, keys).items(), key=lambda kv: tuple(map(str, kv[0])))
     data, labels = [], []
@@ -183,21 +191,14 @@ def _latency_figure(rows: Sequence[dict[str, Any]], columns: Sequence[str], fig_
     ax.boxplot(data, orientation="horizontal", tick_labels=labels, showfliers=True)
     ax.set_xlabel("measured detection latency (detected - failure) [ms]")
     ax.set_title("Detection latency per detection setting")
-    fig.tight_layout()
-    path = fig_dir / "detection_latency.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [_save(plt, fig, fig_dir / "detection_latency.png")]
 
 
 def _samples_figure(rows: Sequence[dict[str, Any]], fields: Sequence[str], fig_dir: Path) -> list[Path]:
     numeric = [f for f in fields if all(isinstance(r.get(f), (int, float)) for r in rows)]
     if not numeric:
         return []
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    plt = _pyplot()
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.5))
     x = np.array([r[numeric[0]] for r in rows], dtype=float)
@@ -219,11 +220,7 @@ def _samples_figure(rows: Sequence[dict[str, Any]], fields: Sequence[str], fig_d
         b.legend(fontsize=8)
     b.set_xlabel("peak EE deviation [m]")
     b.set_ylabel("runs")
-    fig.tight_layout()
-    path = fig_dir / "samples.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [_save(plt, fig, fig_dir / "samples.png")]
 
 
 def write_figures(rows: Sequence[dict[str, Any]], axes: dict[str, list], sample_fields: Sequence[str],

@@ -32,7 +32,7 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -89,6 +89,14 @@ class Campaign:
         return [*self.axes, *self.sample_fields]
 
 
+
+def _refuse_unknown(spec: Mapping[str, Any], allowed: Sequence[str], prefix: str, hint: str | None = None) -> None:
+    """SpecError naming the first key of ``spec`` not in ``allowed`` (after ``prefix``), if any."""
+    unknown = sorted(set(spec) - set(allowed))
+    if unknown:
+        raise SpecError(f"{prefix}{unknown[0]}: unknown key (got {spec[unknown[0]]!r}; "
+                        f"{hint or 'allowed: ' + ', '.join(allowed)})")
+
 def shipped_campaigns() -> list[str]:
     from importlib import resources  # noqa: PLC0415
 
@@ -135,9 +143,7 @@ def override_item(key: str, value: Any) -> str:
 
 
 def _range(spec: Mapping[str, Any], where: str) -> list[float]:
-    unknown = sorted(set(spec) - {"start", "stop", "step"})
-    if unknown:
-        raise SpecError(f"{where}.{unknown[0]}: unknown key (got {spec[unknown[0]]!r}; a range has start, stop, step)")
+    _refuse_unknown(spec, ("start", "stop", "step"), f"{where}.", "a range has start, stop, step")
     vals = []
     for key in ("start", "stop", "step"):
         v = spec.get(key)
@@ -195,10 +201,7 @@ def _samples(spec: Any, where: str) -> tuple[list[str], list[dict[str, Any]]]:
         return [], [{}]
     if not isinstance(spec, Mapping):
         raise SpecError(f"{where}: must be a mapping with count, seed, fields (got {spec!r})")
-    unknown = sorted(set(spec) - set(SAMPLE_KEYS))
-    if unknown:
-        raise SpecError(f"{where}.{unknown[0]}: unknown key (got {spec[unknown[0]]!r}; allowed: "
-                        f"{', '.join(SAMPLE_KEYS)})")
+    _refuse_unknown(spec, SAMPLE_KEYS, f"{where}.")
     count, seed, fields = spec.get("count"), spec.get("seed", 0), spec.get("fields")
     if isinstance(count, bool) or not isinstance(count, int) or not 0 < count <= MAX_POINTS:
         raise SpecError(f"{where}.count: must be an integer in 1..{MAX_POINTS} (got {count!r})")
@@ -246,10 +249,7 @@ def load_campaign(name_or_path: str) -> Campaign:
         raise SpecError(f"{path}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
     if not isinstance(spec, dict):
         raise SpecError(f"{path}: the top level must be a mapping (got {type(spec).__name__})")
-    unknown = sorted(set(spec) - set(SPEC_KEYS))
-    if unknown:
-        raise SpecError(f"{path}: {unknown[0]}: unknown key (got {spec[unknown[0]]!r}; "
-                        f"allowed: {', '.join(SPEC_KEYS)})")
+    _refuse_unknown(spec, SPEC_KEYS, f"{path}: ")
     source, raw = _base_tree(spec.get("base"), path)
     fixed = spec.get("set") or []
     if not isinstance(fixed, list) or not all(isinstance(x, str) for x in fixed):
