@@ -114,14 +114,8 @@ class PlannerCore:
                     return self._hold_reference(step, sample, controlled, locked, k_d, str(exc))
             if self._poly is None:
                 return self._hold_reference(step, sample, controlled, locked, k_d, self.problem)
-            p, v, a = self._poly.evaluate(t)
-            q = sample.position.copy()
-            qd, qdd = zeros.copy(), zeros.copy()
-            q[self._poly_idx], qd[self._poly_idx], qdd[self._poly_idx] = p, v, a
-            for j, ang in locked.items():
-                q[j] = ang
-            self._last = q
-            return self._out(step, q, qd, qdd, controlled, mode.target_path_time_s)
+            return self._on_segment(step, sample, self._poly.evaluate(t), self._poly_idx, locked, controlled,
+                                    mode.target_path_time_s)
         tau = t - mode.path_time_offset_s
         if not mode.failed.any():  # partial failures only, compensated: the nominal joint motion, delayed
             q, qd, qdd = self.kin.nominal(tau)
@@ -185,14 +179,8 @@ class PlannerCore:
             self._last = q
             return self._out(step, q, qd, qdd, controlled, plan.target_path_time_s)
         if step < plan.end_step:
-            p, v, a = plan.segment.evaluate(t)
-            q = sample.position.copy()
-            qd, qdd = np.zeros(self.n), np.zeros(self.n)
-            q[plan.idx], qd[plan.idx], qdd[plan.idx] = p, v, a
-            for j, ang in locked.items():
-                q[j] = ang
-            self._last = q
-            return self._out(step, q, qd, qdd, controlled, plan.target_path_time_s)
+            return self._on_segment(step, sample, plan.segment.evaluate(t), plan.idx, locked, controlled,
+                                    plan.target_path_time_s)
         tau = t - plan.path_time_offset_s
         pose, vel, acc = self._reference(tau)
         try:
@@ -201,6 +189,21 @@ class PlannerCore:
             return self._hold_reference(step, sample, controlled, locked, cyc.detected_step, str(exc))
         self._last = q
         return self._out(step, q, qd, qdd, controlled, tau)
+
+    def _on_segment(self, step: int, sample: JointSample, pva: tuple[np.ndarray, np.ndarray, np.ndarray],
+                    idx: list[int] | np.ndarray, locked: dict[int, float], controlled: np.ndarray,
+                    path_time_s: float) -> DesiredState:
+        """The desired state on a joint-space recovery segment: the segment's position, velocity and
+        acceleration [rad, rad/s, rad/s^2] on joints ``idx``, the measured position and zero rates on
+        the others, locked joints at their lock angle."""
+        p, v, a = pva
+        q = sample.position.copy()
+        qd, qdd = np.zeros(self.n), np.zeros(self.n)
+        q[idx], qd[idx], qdd[idx] = p, v, a
+        for j, ang in locked.items():
+            q[j] = ang
+        self._last = q
+        return self._out(step, q, qd, qdd, controlled, path_time_s)
 
     def _hold_reference(self, step: int, sample: JointSample, controlled: np.ndarray,
                         locked: dict[int, float], k_d: int, problem: str) -> DesiredState:
