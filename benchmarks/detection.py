@@ -41,6 +41,7 @@ NOISY = ["sensors.position_quantum_rad=6.0e-6", "sensors.velocity_noise_std_rad_
 ERRORS = {"1%": ["controller.model_error.inertia=0.01", "controller.model_error.com=0.01"],
           "5%com/10%inertia": ["controller.model_error.inertia=0.1", "controller.model_error.com=0.05"]}
 ROBOTS = {"serial": "serial_nominal", "fivebar": "parallel_nominal"}
+EXTRA: list[str] = []  # --set overrides of every run
 
 
 class Loop:
@@ -94,7 +95,7 @@ def inject(loop: Loop, joint: int, k_f: int, kind: str, eff: float) -> None:
 
 
 def run_config(robot: str, error: str, noisy: bool, onsets: list[float], window_s: float) -> tuple[list[Case], int]:
-    s = load_scenario(ROBOTS[robot], ["detection.method=momentum", *ERRORS[error], *(NOISY if noisy else [])])
+    s = load_scenario(ROBOTS[robot], ["detection.method=momentum", *ERRORS[error], *(NOISY if noisy else []), *EXTRA])
     dt = s.run.dt_s
     names = s.robot.joint_names
     steps = s.num_steps
@@ -162,7 +163,7 @@ def seeds_false_alarms(seeds: int, robots: list[str] | None = None) -> dict[tupl
             count = 0
             for seed in range(seeds):
                 loop = Loop(load_scenario(name, ["detection.method=momentum", *ERRORS[error], *NOISY,
-                                                 f"sensors.seed={seed}"]))
+                                                 f"sensors.seed={seed}", *EXTRA]))
                 for _ in range(loop.sim.num_steps + 1):
                     loop.step()
                 count += len(loop.sup.detections)
@@ -183,7 +184,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--window", type=float, default=0.06, help="time after the onset a case runs [s]")
     ap.add_argument("--robots", default="serial,fivebar")
     ap.add_argument("--no-grid", action="store_true", help="only the false alarms over --seeds noise seeds")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a scenario override applied to every run (e.g. detection.noise_sigmas=4)")
     args = ap.parse_args(argv)
+    EXTRA[:] = args.set
     if args.no_grid:
         t0 = time.perf_counter()
         fa = seeds_false_alarms(args.seeds, args.robots.split(","))

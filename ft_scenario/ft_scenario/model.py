@@ -238,6 +238,8 @@ class Detection:
     observer_gain_per_s: float = leaf("float", 100.0, check=_observer_gain)
     model_uncertainty: ModelUncertainty = section(ModelUncertainty)
     noise_sigmas: float = leaf("float", 5.0, check=_positive)
+    # the alarm statistic: the residual through a second low-pass of this gain (0: the residual itself)
+    alarm_filter_per_s: float = leaf("float", 0.0, check=lambda v: None if 0 <= v <= 1000 else "must be within [0, 1000]")
     threshold_floor_nm: float = leaf("float", 0.2, check=_nonneg)
     debounce_steps: int = leaf("int", 3, check=_positive)
     max_unexplained: float = leaf("float", 0.5, check=_fraction)

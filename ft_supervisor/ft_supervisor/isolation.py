@@ -10,7 +10,17 @@ reference step k0 on (the last step before the alarm), the increments
 obey the same linear recursion, so with the fault active from k0 on dr = (e_j - 1) ds_j exactly.
 For each candidate a least-squares fit over the window gives a_j = <dr, ds_j> / <ds_j, ds_j> (the
 effectiveness estimate 1 + a_j) and the fraction of the residual's energy it leaves unexplained,
-u_j = |dr - a_j ds_j|^2 / |dr|^2 summed over the window. A candidate is consistent when u_j <=
+u_j = |dr - a_j ds_j|^2 / |dr|^2 summed over the window.
+
+The inner product is <x, y> = x^T M_c^-1 y (M_c: the model's inertia in the observer's coordinates at
+each step; the identity if none is given). With the model's inertia wrong by Delta M, an actuator's
+torque change Delta tau shows in the residual as M_c M^-1 Delta tau = Delta tau + Delta M M^-1 Delta tau:
+its failure's own acceleration times the inertia error spills into every coordinate (on an
+ill-conditioned serial arm, 10 % inertia error, more than the signal itself, measured). If
+-d M <= Delta M <= d M (Loewner order: each link's inertia within the declared relative error), that
+spill is at most d of the signal in the M_c^-1 norm, so in this metric the right actuator leaves at most
+about d^2 of the energy unexplained, and its effectiveness fit a_j = (M^-1)_jj / (M_c^-1)_jj (e_j - 1)
+(serial arm) is off by at most d |1 - e_j|. In the Euclidean metric neither holds. A candidate is consistent when u_j <=
 ``max_unexplained`` and 1 + a_j lies in [-0.2, ``max_effectiveness``]. One consistent candidate:
 isolated. Several: ambiguous (on the five-bar several actuators can explain a residual in the two
 independent coordinates when their signatures are near parallel). None: unexplained.
@@ -50,7 +60,9 @@ class IsolationResult:
 class SignatureWindow:
     """The filtered increments dr and ds_j from a reference step on, accumulated step by step."""
 
-    def __init__(self, r0: np.ndarray, candidates: Sequence[int], gain_per_s: float, dt_s: float) -> None:
+    def __init__(self, r0: np.ndarray, candidates: Sequence[int], gain_per_s: float, dt_s: float,
+                 onset_step: int = -1) -> None:
+        self.onset_step = int(onset_step)  # the first step the fault is assumed active (k0 + 1)
         self.decay = 1.0 - gain_per_s * dt_s
         self.kdt = gain_per_s * dt_s
         self.candidates = tuple(int(j) for j in candidates)
@@ -61,19 +73,44 @@ class SignatureWindow:
         self._sum_rr = 0.0
         self._sum_rs = np.zeros(len(self.candidates))
         self._sum_ss = np.zeros(len(self.candidates))
+        self.sum_ss_euclid = np.zeros(len(self.candidates))  # sum |ds_j|^2 (for the noise's standard error)
+        self.sum_noise_trace = 0.0  # sum of tr(M_c) (Euclidean: m): the noise energy per unit (K sigma_v)^2
         self.steps = 0
 
-    def add(self, r: np.ndarray, s_t: np.ndarray, tau_exp_prev: np.ndarray) -> None:
-        """One step: the residual now and the S^T and expected torques of the interval before it."""
+    def add(self, r: np.ndarray, s_t: np.ndarray, tau_exp_prev: np.ndarray, mass: np.ndarray | None = None) -> None:
+        """One step: the residual now and the S^T, expected torques and model inertia M_c of the interval
+        before it (the metric M_c^-1; None: Euclidean)."""
         # the same recursion as the observer's r: r_k = (1 - K dt) r_{k-1} + K dt f_{k-1}
         cols = s_t[:, list(self.candidates)] * tau_exp_prev[list(self.candidates)]  # (m, c)
         self._ds = self.decay * self._ds + self.kdt * cols.T
         self._r0_now = self.decay * self._r0_now
         dr = r - self._r0_now
-        self._sum_rr += float(dr @ dr)
-        self._sum_rs += self._ds @ dr
-        self._sum_ss += np.einsum("ij,ij->i", self._ds, self._ds)
+        w_dr = dr if mass is None else np.linalg.solve(mass, dr)
+        w_ds = self._ds if mass is None else np.linalg.solve(mass, self._ds.T).T
+        self._sum_rr += float(dr @ w_dr)
+        self._sum_rs += self._ds @ w_dr
+        self._sum_ss += np.einsum("ij,ij->i", self._ds, w_ds)
+        self.sum_ss_euclid += np.einsum("ij,ij->i", self._ds, self._ds)
+        self.sum_noise_trace += float(np.trace(mass)) if mass is not None else float(dr.shape[0])
         self.steps += 1
+
+    def noise_fraction(self, noise_per_step: float) -> float:
+        """The share of the window's residual energy (metric M_c^-1) the velocity noise is expected to
+        carry: noise K sigma_v M_c n (n white, unit) has energy (K sigma_v)^2 tr(M_c) a step."""
+        return noise_per_step ** 2 * self.sum_noise_trace / self._sum_rr if self._sum_rr > 0.0 else 1.0
+
+    def effectiveness_standard_error(self, joint: int, noise_per_step: float) -> float:
+        """Standard error of a candidate's effectiveness fit when the residual's per-step noise is
+        ``noise_per_step`` x M_c n (n white, unit: the velocity noise through p = M_c xd): in the
+        metric M_c^-1, sqrt(sum |ds|^2) / sum <ds, ds> x noise_per_step."""
+        i = self.candidates.index(joint)
+        ss = float(self._sum_ss[i])
+        return noise_per_step * float(np.sqrt(self.sum_ss_euclid[i])) / ss if ss > 0.0 else np.inf
+
+    def best_explained(self) -> float:
+        """The largest residual energy one candidate explains, max_j <dr, ds_j>^2 / <ds_j, ds_j>."""
+        ok = self._sum_ss > 0.0
+        return float(np.max(self._sum_rs[ok] ** 2 / self._sum_ss[ok])) if ok.any() else 0.0
 
     def fits(self) -> tuple[Candidate, ...]:
         out = []

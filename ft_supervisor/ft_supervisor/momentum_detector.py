@@ -25,6 +25,7 @@ observer's coordinates (serial: the joints; five-bar: the active pair). The rule
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,8 @@ REFINE_FACTOR = 3  # the degraded-stage refinement window, in effectiveness wind
 REFINE_MIN_CHANGE = 0.005  # a refined effectiveness closer than this (relative) to the known one is not reported
 EFFECTIVENESS_SE = 0.02  # standard error of the effectiveness estimate at which a partial is reported
 MAX_EFFECTIVENESS_FIT = 0.97  # a fit above this is no failure (the actuator delivers what is expected)
+AMBIGUITY_FACTOR = 2.0  # the ambiguity margin in units of what model error and noise can leave unexplained
+LOOKBACK_STEPS = 10  # onsets tried before the alarm step: the windows start up to this many steps earlier
 
 
 class MomentumDetector:
@@ -69,6 +72,8 @@ class MomentumDetector:
         self._stage = Stage.NORMAL
         self._refined: set[int] = set()
         self._window: SignatureWindow | None = None
+        self._windows: list[SignatureWindow] = []  # one per onset tried (the lookback), latest first
+        self._history: deque = deque(maxlen=LOOKBACK_STEPS)  # (r before, r, S^T, tau_exp) of past steps
         self._opened = -1
         self._quiet = 0
         self._ambiguous_reported = False
@@ -108,35 +113,54 @@ class MomentumDetector:
         if k <= self._hold_until:
             self.obs.reset()
             self._window = None
+            self._history.clear()
         r = self.obs.update(sample.position, sample.velocity, tau_exp, coords, np.asarray(tau_prev, dtype=float))
         b = self.obs.bound
         monitored = np.array([not self.failed[c] for c in coords]) if self.obs.model.n == len(coords) else (
             np.ones(len(coords), dtype=bool))
-        over = (np.abs(r) > b) & monitored
-        self._publishable(coords, r, b, over)
+        over = (np.abs(self.obs.r_alarm) > b) & monitored
+        self._publishable(coords, self.obs.r_alarm, b, over)
         r = np.where(monitored, r, 0.0)  # a failed (locked) joint's row holds its brake and lock torques
         out: list[Detection] = []
         if k <= self._hold_until or prev_terms is None or self.obs.terms is None:
             self._r_prev = r.copy()
+            self._history.clear()
             return out
         if self._window is None and over.any():
-            candidates = [j for j in range(self.n) if not self.failed[j]]
-            self._window = SignatureWindow(self._r_prev, candidates, self.obs.k, self.dt)
-            self._opened, self._quiet, self._ambiguous_reported = k, 0, False
+            self._open_windows(k)
             self._event(k, "RESIDUAL_ALARM", coordinates=[int(coords[i]) for i in np.flatnonzero(over)])
         if self._window is not None:
-            self._window.add(r, prev_terms.s_t, tau_exp)
+            for w in self._windows:
+                w.add(r, prev_terms.s_t, tau_exp, prev_terms.mass)
+            self._window = max(self._windows, key=_explained)
             det = self._decide(k)
             if det is not None:
                 out.append(det)
         elif self._stage == Stage.DEGRADED:
-            det = self._refine_step(k, r, prev_terms.s_t, tau_exp)
+            det = self._refine_step(k, r, prev_terms.s_t, tau_exp, prev_terms.mass)
             if det is not None:
                 out.append(det)
+        self._history.append((self._r_prev.copy(), r.copy(), prev_terms.s_t, tau_exp, prev_terms.mass))
         self._r_prev = r.copy()
         return out
 
-    def _refine_step(self, k: int, r: np.ndarray, s_t: np.ndarray, tau_exp: np.ndarray) -> Detection | None:
+    def _open_windows(self, k: int) -> None:
+        """The windows of every onset tried: from the step before the alarm back ``LOOKBACK_STEPS``
+        steps (as far as the observer has run since its last restart), each replayed to this step."""
+        candidates = [j for j in range(self.n) if not self.failed[j]]
+        hist = list(self._history)
+        self._windows = [SignatureWindow(self._r_prev, candidates, self.obs.k, self.dt, onset_step=k)]
+        for back in range(1, len(hist) + 1):
+            r_before = hist[-back][0]
+            w = SignatureWindow(r_before, candidates, self.obs.k, self.dt, onset_step=k - back)
+            for _, r_h, s_t_h, tau_h, m_h in hist[-back:]:
+                w.add(r_h, s_t_h, tau_h, m_h)
+            self._windows.append(w)
+        self._window = self._windows[0]
+        self._opened, self._quiet, self._ambiguous_reported = k, 0, False
+
+    def _refine_step(self, k: int, r: np.ndarray, s_t: np.ndarray, tau_exp: np.ndarray,
+                     mass: np.ndarray) -> Detection | None:
         """Once per compensated joint, in the degraded stage (slow motion, so little of the model error
         the failure's own acceleration excites): its effectiveness fitted over ``refine_steps``."""
         if self._refine is None:
@@ -145,7 +169,7 @@ class MomentumDetector:
                 return None
             self._refine = SignatureWindow(self._r_prev, weak[:1], self.obs.k, self.dt)
         w = self._refine
-        w.add(r, s_t, tau_exp)
+        w.add(r, s_t, tau_exp, mass)
         if w.steps < self.refine_steps:
             return None
         self._refine = None
@@ -175,7 +199,7 @@ class MomentumDetector:
         if age < self.debounce:
             return None
         known = {j: MAX_EFFECTIVENESS_FIT / e for j, e in enumerate(self.effectiveness) if 0.0 < e < 1.0}
-        result = isolate(w.fits(), self.max_unexplained, MAX_EFFECTIVENESS_FIT, known)
+        result = isolate(w.fits(), self.max_unexplained, MAX_EFFECTIVENESS_FIT, known, self._ambiguity_margin(w))
         if self._quiet >= self.debounce and result.status != "isolated":
             self._event(k, "RESIDUAL_ALARM_DISMISSED", opened_step=self._opened)
             self._window = None
@@ -190,8 +214,9 @@ class MomentumDetector:
                 absolute = c.effectiveness * (known_eff if 0.0 < known_eff < 1.0 else 1.0)
                 kind = "full" if absolute < self.full_below else "partial"
                 eff = float(np.clip(absolute, 0.0, 1.0)) if kind == "partial" else 0.0
+                onset = w.onset_step
                 self._window = None
-                return self._detected(k, c.joint, kind, eff, se)
+                return self._detected(k, c.joint, kind, eff, se, onset)
             return None
         if result.status == "ambiguous" and not self._ambiguous_reported:
             self._ambiguous_reported = True
@@ -210,19 +235,27 @@ class MomentumDetector:
             return Detection(-1, "unisolated", self._opened, k, 0.0, reason)
         return None
 
+    def _ambiguity_margin(self, w: SignatureWindow) -> float:
+        """How much more of the residual's energy than the best candidate another may leave unexplained
+        and still count as an explanation: ``AMBIGUITY_FACTOR`` x (d_M^2, the most the declared inertia
+        error can leave for the right actuator in the metric M_c^-1, + the noise's share)."""
+        return AMBIGUITY_FACTOR * (self.obs.d_m ** 2 + w.noise_fraction(self.obs.k * self.obs.sigma_v))
+
     def _standard_error(self, joint: int) -> float:
-        """Standard error of the effectiveness fit: the residual's per-step noise over the signature's
-        energy in the window (0 with exact sensors)."""
+        """Standard error of the effectiveness fit from the velocity noise (0 with exact sensors)."""
         w = self._window
         assert w is not None
-        i = w.candidates.index(joint)
-        ss = float(w._sum_ss[i])  # noqa: SLF001
-        noise = float(np.max(self.obs.noise_std)) if self.obs.noise_std.size else 0.0
-        return noise / np.sqrt(ss) if ss > 0.0 else np.inf
+        return w.effectiveness_standard_error(joint, self.obs.k * self.obs.sigma_v)
 
-    def _detected(self, k: int, joint: int, kind: str, eff: float, se: float) -> Detection:
+    def _detected(self, k: int, joint: int, kind: str, eff: float, se: float, onset: int) -> Detection:
         self._hold_until = max(self._hold_until, k + 1)  # restart from the new view of the actuators
-        return Detection(joint, kind, self._opened, k, eff, f"effectiveness standard error {se:.3g}")
+        return Detection(joint, kind, onset, k, eff, f"effectiveness standard error {se:.3g}")
+
+
+def _explained(w: SignatureWindow) -> float:
+    """The residual energy the window's best single actuator explains (the generalized likelihood ratio
+    of a change at the window's onset, in units of the noise variance): the onset estimate maximises it."""
+    return w.best_explained()
 
 
 def build_momentum_detector(scenario: Scenario) -> MomentumDetector:
@@ -245,7 +278,7 @@ def build_momentum_detector(scenario: Scenario) -> MomentumDetector:
         model = FiveBarMomentumModel(ctl_model)
     observer = MomentumObserver(model, det.observer_gain_per_s, dt, scenario.sensors.velocity_noise_std_rad_s,
                                 det.noise_sigmas, det.threshold_floor_nm,
-                                uncertainty_factors(det.model_uncertainty))
+                                uncertainty_factors(det.model_uncertainty), det.alarm_filter_per_s)
     active = np.array(scenario.initial_active)
     return MomentumDetector(observer, len(names), dt, det.debounce_steps, det.max_unexplained,
                             det.full_failure_below, scenario.steps(det.effectiveness_window_s),

@@ -137,10 +137,20 @@ class FiveBarMomentumModel:
 
 
 class MomentumObserver:
-    """The residual r and its bound, one ``update`` per step (sample k with the command of step k-1)."""
+    """The residual r, its alarm statistic r_a and the bound of r_a, one ``update`` per step (sample k
+    with the command of step k-1).
+
+    ``r`` is the observer's residual (the signature fits use it: its noise is white, per step
+    ``noise_std``). The alarm compares ``r_alarm``, r through a second first-order low-pass of gain
+    ``alarm_filter_per_s`` (0: none), with ``bound``: floor + z x (the noise std of r_alarm) + the
+    model-error envelope through both filters. Filtering the envelope as r is filtered keeps it a bound
+    of the filtered model error (|F(e)| <= F(|e|) for a positive filter), and lets it rise only as fast
+    as the residual can; the second filter takes the velocity noise (white in p, so in r) down by
+    ``alarm_noise_ratio`` while a step in f is delayed by about 1 / ``alarm_filter_per_s``."""
 
     def __init__(self, model, gain_per_s: float, dt_s: float, velocity_noise_std: float,  # noqa: ANN001
-                 noise_sigmas: float, floor_nm: float, factors: Sequence[float]) -> None:
+                 noise_sigmas: float, floor_nm: float, factors: Sequence[float],
+                 alarm_filter_per_s: float = 0.0) -> None:
         self.model = model
         self.k = float(gain_per_s)
         self.dt = float(dt_s)
@@ -148,13 +158,18 @@ class MomentumObserver:
         self.z = float(noise_sigmas)
         self.floor = float(floor_nm)
         self.d_m, self.d_c, self.d_g = (float(x) for x in factors)
+        self.alarm_alpha = min(1.0, max(0.0, float(alarm_filter_per_s) * self.dt)) if alarm_filter_per_s > 0 else 1.0
+        self.alarm_noise_ratio = alarm_noise_ratio(self.k * self.dt, self.alarm_alpha)
         self.coords: tuple[int, ...] | None = None
         self.r = np.zeros(0)
+        self.r_alarm = np.zeros(0)
         self.bound = np.zeros(0)
+        self.envelope = np.zeros(0)  # the model-error envelope through the observer's filter [N m]
         self.noise_std = np.zeros(0)  # per-step noise of r from the velocity noise [N m]
         self.terms: MomentumTerms | None = None
         self._p0 = np.zeros(0)
         self._integral = np.zeros(0)
+        self._env_alarm = np.zeros(0)
 
     def reset(self) -> None:
         """Start again from the next sample (new coordinates, or after a known transient)."""
@@ -166,26 +181,49 @@ class MomentumObserver:
         the torque expected delivered over the last interval, ``tau_cmd_prev`` the command (for the
         bound; default the expected torque)."""
         t = self.model.terms(q, qd, coords)
+        tau_cmd = tau_exp_prev if tau_cmd_prev is None else tau_cmd_prev
+        kdt, a = self.k * self.dt, self.alarm_alpha
         if self.coords != coords or self.terms is None:
             self.coords = coords
             self._p0 = t.p.copy()
             self._integral = np.zeros_like(t.p)
             self.r = np.zeros_like(t.p)
+            self.r_alarm = np.zeros_like(t.p)
+            self.envelope = np.zeros_like(t.p)
+            self._env_alarm = np.zeros_like(t.p)
         else:
             prev = self.terms
             drive = prev.s_t @ tau_exp_prev + 0.5 * (prev.beta + t.beta) + self.r
             self._integral += drive * self.dt
             self.r = self.k * (t.p - self._p0 - self._integral)
+            # r_k = (1 - K dt) r_{k-1} + K dt f_{k-1}: the envelope of f_{k-1} through the same filter
+            self.envelope = (1.0 - kdt) * self.envelope + kdt * self._model_error(prev, tau_cmd)
+            self.r_alarm = (1.0 - a) * self.r_alarm + a * self.r
+            self._env_alarm = (1.0 - a) * self._env_alarm + a * self.envelope
         self.terms = t
-        self.bound = self._bound(t, tau_exp_prev, tau_exp_prev if tau_cmd_prev is None else tau_cmd_prev)
-        return self.r
-
-    def _bound(self, t: MomentumTerms, tau_exp: np.ndarray, tau_cmd: np.ndarray) -> np.ndarray:
-        """The bound of the module docstring: the model error of each term taken proportional to the
-        term, the inertial term being the one the command asks for (S^T tau_cmd - h_c = M_c xdd_c): a
-        failure's own acceleration would otherwise raise the bound with the residual."""
         m = t.mass
         self.noise_std = self.k * self.sigma_v * np.sqrt((m * m).sum(axis=1))
+        self.bound = self.floor + self.z * self.alarm_noise_ratio * self.noise_std + self._env_alarm
+        return self.r
+
+    def _model_error(self, t: MomentumTerms, tau_cmd: np.ndarray) -> np.ndarray:
+        """The envelope of the model's error in f at a step [N m]: each term's error taken proportional
+        to the term, the inertial term being the one the command asks for (S^T tau_cmd - h_c = M_c
+        xdd_c): a failure's own acceleration would otherwise raise the bound with the residual."""
         inertial = t.s_t @ tau_cmd - t.gravity - t.coriolis
-        return (self.floor + self.z * self.noise_std + self.d_m * np.abs(inertial) + self.d_c * np.abs(t.coriolis)
-                + self.d_g * np.abs(t.gravity))
+        return self.d_m * np.abs(inertial) + self.d_c * np.abs(t.coriolis) + self.d_g * np.abs(t.gravity)
+
+
+def alarm_noise_ratio(kdt: float, alpha: float, steps: int = 4000) -> float:
+    """The std of the alarm statistic r_a over K sigma_p (sigma_p: the white noise of p per step): the
+    impulse response of r_k = K (n_k - dt sum_{i<k} r_i) and then r_a,k = (1 - alpha) r_a,k-1 + alpha r_k,
+    summed in square."""
+    r_prev_sum = 0.0
+    ra = 0.0
+    total = 0.0
+    for k in range(steps):
+        r = (1.0 if k == 0 else 0.0) - kdt * r_prev_sum  # in units of K sigma_p
+        r_prev_sum += r
+        ra = (1.0 - alpha) * ra + alpha * r
+        total += ra * ra
+    return float(np.sqrt(total))
