@@ -118,7 +118,7 @@ class MomentumDetector:
         b = self.obs.bound
         monitored = np.array([not self.failed[c] for c in coords]) if self.obs.model.n == len(coords) else (
             np.ones(len(coords), dtype=bool))
-        over = (np.abs(self.obs.r_alarm) > b) & monitored
+        over = self.obs.over() & monitored
         self._publishable(coords, self.obs.r_alarm, b, over)
         r = np.where(monitored, r, 0.0)  # a failed (locked) joint's row holds its brake and lock torques
         out: list[Detection] = []

@@ -170,6 +170,8 @@ class MomentumObserver:
         self._p0 = np.zeros(0)
         self._integral = np.zeros(0)
         self._env_alarm = np.zeros(0)
+        self.r_white = np.zeros(0)  # M_c^-1 r_alarm [1/s^2 x kg m^2 / (kg m^2)] = generalized acceleration
+        self.bound_white = np.zeros(0)
 
     def reset(self) -> None:
         """Start again from the next sample (new coordinates, or after a known transient)."""
@@ -204,7 +206,17 @@ class MomentumObserver:
         m = t.mass
         self.noise_std = self.k * self.sigma_v * np.sqrt((m * m).sum(axis=1))
         self.bound = self.floor + self.z * self.alarm_noise_ratio * self.noise_std + self._env_alarm
+        # the same test on M_c^-1 r_a, where the velocity noise is white and equal in every coordinate
+        m_inv = np.linalg.inv(m)
+        self.r_white = m_inv @ self.r_alarm
+        self.bound_white = (np.abs(m_inv) @ (self.floor + self._env_alarm)
+                            + self.z * self.alarm_noise_ratio * self.k * self.sigma_v)
         return self.r
+
+    def over(self) -> np.ndarray:
+        """Per coordinate: the alarm statistic beyond its bound, in N m (|r_a| > bound) or in the
+        metric M_c^-1 (|M_c^-1 r_a| > bound_white)."""
+        return (np.abs(self.r_alarm) > self.bound) | (np.abs(self.r_white) > self.bound_white)
 
     def _model_error(self, t: MomentumTerms, tau_cmd: np.ndarray) -> np.ndarray:
         """The envelope of the model's error in f at a step [N m]: each term's error taken proportional
