@@ -114,10 +114,11 @@ class MomentumDetector:
             self.obs.reset()
             self._window = None
             self._history.clear()
+        serial = self.obs.model.n == len(coords)
+        self.obs.locked = np.array([bool(self.failed[c]) for c in coords]) if serial else None
         r = self.obs.update(sample.position, sample.velocity, tau_exp, coords, np.asarray(tau_prev, dtype=float))
         b = self.obs.bound
-        monitored = np.array([not self.failed[c] for c in coords]) if self.obs.model.n == len(coords) else (
-            np.ones(len(coords), dtype=bool))
+        monitored = ~self.obs.locked if serial else np.ones(len(coords), dtype=bool)
         over = self.obs.over() & monitored
         self._publishable(coords, self.obs.r_alarm, b, over)
         r = np.where(monitored, r, 0.0)  # a failed (locked) joint's row holds its brake and lock torques
@@ -130,17 +131,19 @@ class MomentumDetector:
             self._open_windows(k)
             self._event(k, "RESIDUAL_ALARM", coordinates=[int(coords[i]) for i in np.flatnonzero(over)])
         if self._window is not None:
+            metric = self.obs.metric_mass(prev_terms.mass)
             for w in self._windows:
-                w.add(r, prev_terms.s_t, tau_exp, prev_terms.mass)
+                w.add(r, prev_terms.s_t, tau_exp, metric)
             self._window = max(self._windows, key=_explained)
             det = self._decide(k)
             if det is not None:
                 out.append(det)
         elif self._stage == Stage.DEGRADED:
-            det = self._refine_step(k, r, prev_terms.s_t, tau_exp, prev_terms.mass)
+            det = self._refine_step(k, r, prev_terms.s_t, tau_exp, self.obs.metric_mass(prev_terms.mass))
             if det is not None:
                 out.append(det)
-        self._history.append((self._r_prev.copy(), r.copy(), prev_terms.s_t, tau_exp, prev_terms.mass))
+        self._history.append((self._r_prev.copy(), r.copy(), prev_terms.s_t, tau_exp,
+                              self.obs.metric_mass(prev_terms.mass)))
         self._r_prev = r.copy()
         return out
 

@@ -171,6 +171,7 @@ class MomentumObserver:
         self._integral = np.zeros(0)
         self._env_alarm = np.zeros(0)
         self.r_white = np.zeros(0)  # M_c^-1 r_alarm [1/s^2 x kg m^2 / (kg m^2)] = generalized acceleration
+        self.locked: np.ndarray | None = None  # coordinates held by a brake (set by the detector)
         self.bound_white = np.zeros(0)
 
     def reset(self) -> None:
@@ -207,11 +208,23 @@ class MomentumObserver:
         self.noise_std = self.k * self.sigma_v * np.sqrt((m * m).sum(axis=1))
         self.bound = self.floor + self.z * self.alarm_noise_ratio * self.noise_std + self._env_alarm
         # the same test on M_c^-1 r_a, where the velocity noise is white and equal in every coordinate
-        m_inv = np.linalg.inv(m)
+        m_inv = np.linalg.inv(self.metric_mass(m))
         self.r_white = m_inv @ self.r_alarm
         self.bound_white = (np.abs(m_inv) @ (self.floor + self._env_alarm)
                             + self.z * self.alarm_noise_ratio * self.k * self.sigma_v)
         return self.r
+
+    def metric_mass(self, m: np.ndarray) -> np.ndarray:
+        """The inertia whose inverse is the residual's metric: M_c with the ``locked`` coordinates cut
+        off (their rows hold the lock's constraint torque; the free joints obey M_ff xdd_f + ... =
+        tau_f), the identity on them."""
+        if self.locked is None or not self.locked.any():
+            return m
+        out = m.copy()
+        out[self.locked, :] = 0.0
+        out[:, self.locked] = 0.0
+        out[self.locked, self.locked] = 1.0
+        return out
 
     def over(self) -> np.ndarray:
         """Per coordinate: the alarm statistic beyond its bound, in N m (|r_a| > bound) or in the
