@@ -14,14 +14,15 @@ the actuators to deliver: the command scaled by each actuator's known effectiven
 Inputs are the measured q [rad], qd [rad/s] and the commanded torques [N m] only; M, C, g come from
 Pinocchio on the controller's model (``controller.model_error`` included).
 
-``bound`` is the time-varying threshold per coordinate [N m]:
-b = floor + z K sigma_v |row of M_c| (velocity noise through p) + d_M |S^T tau_cmd - h_c| + d_C |h_c - g_c|
-    + d_g |g_c|:
-the model error of each term (inertial, velocity, gravity) taken proportional to it, d_M, d_C, d_g from
-the declared parameter uncertainty (``uncertainty_factors``). The inertial term is the one the command
-asks of the model (M_c xdd_c), not the measured one: a failure's own acceleration would raise the bound
-with the residual. Proportional errors are an approximation: with one link's inertia wrong the error
-can exceed it where M_c is ill-conditioned (docs/DECISIONS.md).
+``bound`` is the time-varying threshold per coordinate [N m] of the alarm statistic r_a (r, or r through
+a second low-pass): floor + z rho K sigma_v |row of M_c| (velocity noise through p; rho from
+``alarm_noise_ratio``) + E, E the model-error envelope d_M |S^T tau_cmd - h_c| + d_C |h_c - g_c| + d_g |g_c|
+through the same filters as r_a: the model error of each term (inertial, velocity, gravity) taken
+proportional to it, d_M, d_C, d_g from the declared parameter uncertainty (``uncertainty_factors``). The
+inertial term is the one the command asks of the model (M_c xdd_c), not the measured one: a failure's own
+acceleration would raise the bound with the residual. ``bound_white`` is the same test on M_c^-1 r_a,
+where the velocity noise is white (docs/DECISIONS.md). Proportional errors are an approximation: with one
+link's inertia wrong the error can exceed it where M_c is ill-conditioned.
 """
 
 from __future__ import annotations
