@@ -42,6 +42,7 @@ ERRORS = {"1%": ["controller.model_error.inertia=0.01", "controller.model_error.
           "5%com/10%inertia": ["controller.model_error.inertia=0.1", "controller.model_error.com=0.05"]}
 ROBOTS = {"serial": "serial_nominal", "fivebar": "parallel_nominal"}
 EXTRA: list[str] = []  # --set overrides of every run
+STRONG_NM = 2.0  # the latency column of the failures of actuators carrying at least this torque at the onset
 
 
 class Loop:
@@ -211,9 +212,10 @@ def main(argv: list[str] | None = None) -> int:
                       f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     print(f"\n{len(cases)} cases, onsets {onsets[0]}..{onsets[-1]} s every {st} s, window {args.window} s\n")
     header = ("| robot | model error | sensors | full: isolated right | latency p50 / p95 / max [ms] | "
-              "partial 0.5: right within 50 ms | eff. error p95 / max | misses (|tau| at onset) |")
+              "|tau| >= 2 N m: p95 / max [ms] | partial 0.5: right within 50 ms | eff. error p95 / max | "
+              "misses (|tau| at onset) |")
     print(header)
-    print("|" + "---|" * 8)
+    print("|" + "---|" * 9)
     for robot in args.robots.split(","):
         for error in ERRORS:
             for sensors in ("exact", "encoder"):
@@ -221,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
                 full = [c for c in sel if c.kind == "full"]
                 right = [c for c in full if c.detected and c.isolated == c.joint]
                 lat = [1000 * c.latency_s for c in right]
+                strong = [c for c in full if c.torque_at_onset >= STRONG_NM]
+                lat_strong = [1000 * c.latency_s if c.detected and c.isolated == c.joint else math.inf for c in strong]
                 part = [c for c in sel if c.kind == "partial"]
                 pr = [c for c in part if c.detected and c.isolated == c.joint and c.latency_s <= 0.05]
                 eff_err = [abs(c.effectiveness - 0.5) for c in pr if c.kind_found == "partial"]
@@ -230,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                     miss_txt += f", +{len(misses) - 6}"
                 print(f"| {robot} | {error} | {sensors} | {len(right)}/{len(full)} | "
                       f"{pct(lat, 50):.0f} / {pct(lat, 95):.0f} / {max(lat, default=math.nan):.0f} | "
+                      f"{pct(lat_strong, 95):.0f} / {max(lat_strong, default=math.nan):.0f} ({len(strong)}) | "
                       f"{len(pr)}/{len(part)} | {pct(eff_err, 95):.3f} / {max(eff_err, default=math.nan):.3f} | "
                       f"{miss_txt or '-'} |")
     print("\nTargets: full isolated right where the actuator carries torque, latency p95 <= 10 ms and max "
