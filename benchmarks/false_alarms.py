@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from detection import ERRORS, NOISY, Loop  # noqa: E402
 
-from ft_msgs_py.scenario import load_scenario, shipped_scenarios  # noqa: E402
+from ft_scenario.scenario import load_scenario, shipped_scenarios  # noqa: E402
 
 
 @dataclass

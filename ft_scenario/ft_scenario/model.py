@@ -82,6 +82,10 @@ def _all_nonneg(v: Sequence[float]) -> str | None:
     return None if all(x >= 0 for x in v) else "every value must be >= 0"
 
 
+def _filter_gain(v: float) -> str | None:
+    return None if 0 <= v <= 1000 else "must be within [0, 1000]"
+
+
 def _fraction(v: float) -> str | None:
     return None if 0.0 <= v <= 1.0 else "must be within [0, 1]"
 
@@ -239,7 +243,7 @@ class Detection:
     model_uncertainty: ModelUncertainty = section(ModelUncertainty)
     noise_sigmas: float = leaf("float", 5.0, check=_positive)
     # the alarm statistic: the residual through a second low-pass of this gain (0: the residual itself)
-    alarm_filter_per_s: float = leaf("float", 0.0, check=lambda v: None if 0 <= v <= 1000 else "must be within [0, 1000]")
+    alarm_filter_per_s: float = leaf("float", 0.0, check=_filter_gain)
     threshold_floor_nm: float = leaf("float", 0.2, check=_nonneg)
     debounce_steps: int = leaf("int", 3, check=_positive)
     max_unexplained: float = leaf("float", 0.5, check=_fraction)

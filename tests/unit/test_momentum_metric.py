@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ft_msgs_py.scenario import load_scenario
 from ft_robot_models.robots import build_manipulator
+from ft_scenario.scenario import load_scenario
 from ft_supervisor.isolation import SignatureWindow, isolate
 from ft_supervisor.momentum_observer import alarm_noise_ratio, uncertainty_factors
 
