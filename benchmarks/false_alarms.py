@@ -43,7 +43,7 @@ class RunResult:
 
 def fault_free_scenarios() -> list[str]:
     """The shipped scenarios without a failure."""
-    return [name for name in shipped_scenarios() if not load_scenario(name)["faults"]]
+    return [name for name in shipped_scenarios() if not load_scenario(name).faults]
 
 
 def run_one(name: str, error: str, seed: int, duration_s: float | None = None,

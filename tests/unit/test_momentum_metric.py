@@ -8,6 +8,7 @@ import pinocchio as pin
 import pytest
 
 from ft_robot_models.robots import build_manipulator
+from ft_scenario.model import ModelError, ModelUncertainty
 from ft_scenario.scenario import load_scenario
 from ft_supervisor.isolation import SignatureWindow, isolate
 from ft_supervisor.momentum_observer import alarm_noise_ratio, uncertainty_factors
@@ -30,7 +31,7 @@ def test_alarm_noise_ratio_is_the_std_of_the_filtered_residual_noise(alpha):
 
 
 def _mass(scenario, model_error, q):
-    m = build_manipulator(scenario["robot"], model_error).dynamics.model
+    m = build_manipulator(scenario.robot, model_error).dynamics.model
     mm = pin.crba(m, m.createData(), q)
     return np.triu(mm) + np.triu(mm, 1).T
 
@@ -43,9 +44,8 @@ def test_fit_in_the_metric_of_the_inverse_inertia_withstands_the_inertia_error(q
     effectiveness within d_M (1 - e) of the truth; the Euclidean fit is not held to that bound."""
     s = load_scenario("serial_nominal")
     q = np.array(q)
-    error = {"inertia": 0.1, "com": 0.05, "mass": 0.0}
-    m_c, m_t = _mass(s, error, q), _mass(s, {"inertia": 0.0, "com": 0.0, "mass": 0.0}, q)
-    d_m = uncertainty_factors(error)[0]
+    m_c, m_t = _mass(s, ModelError(inertia=0.1, com=0.05), q), _mass(s, ModelError(), q)
+    d_m = uncertainty_factors(ModelUncertainty(inertia=0.1, com=0.05, mass=0.0))[0]
     tau = np.array([40.0, 20.0, 8.0, 3.0])
     euclid_off = 0
     for j in range(4):
