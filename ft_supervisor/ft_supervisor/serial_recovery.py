@@ -66,19 +66,19 @@ class Cycle:
     coupling: list[float] = field(default_factory=list)
 
 
+@dataclass
 class SerialRecoveryStages:
-    """Advances a serial supervisor's mode after a detection (see the module)."""
+    """Advances a serial supervisor's mode after a detection (see the module). Steps of dt_s [s];
+    trajectory_end_s [s] is the path's end on the original clock."""
 
-    def __init__(self, planner: RecoveryPlanner, strategy: Strategy, emergency_steps: int,
-                 recovery_steps: int, dt_s: float, trajectory_end_s: float) -> None:
-        self.planner = planner
-        self.strategy = strategy
-        self.emergency_steps = emergency_steps
-        self.recovery_steps = recovery_steps
-        self.dt_s = dt_s
-        self.trajectory_end_s = trajectory_end_s
-        self.cycle: Cycle | None = None
-        self.plans: list[RecoveryPlan] = []
+    planner: RecoveryPlanner
+    strategy: Strategy
+    emergency_steps: int
+    recovery_steps: int
+    dt_s: float
+    trajectory_end_s: float
+    cycle: Cycle | None = None
+    plans: list[RecoveryPlan] = field(default_factory=list)
 
     def _cycle(self, m: SupervisorOutput) -> Cycle:
         if self.cycle is None or self.cycle.detected_step != m.detected_step:
