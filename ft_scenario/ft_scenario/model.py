@@ -10,6 +10,8 @@ active set and mode), so that no reader recomputes them. Build one with ``ft_sce
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, is_dataclass
@@ -381,6 +383,16 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """The plain-data form (dicts, lists): what ``scenario.yaml`` holds and the hashes read."""
         return to_plain(self)
+
+    def sha256(self) -> str:
+        """SHA-256 (hex) of the filled scenario as canonical JSON: a campaign point's id, the key of
+        the summary inputs a log carries."""
+        return hashlib.sha256(canonical_json(self.to_dict()).encode()).hexdigest()
+
+
+def canonical_json(tree: Any) -> str:
+    """Plain data as JSON with sorted keys and no spaces: the text the scenario hashes are taken of."""
+    return json.dumps(tree, sort_keys=True, separators=(",", ":"))
 
 
 # --- plain data <-> typed ---------------------------------------------------------------------

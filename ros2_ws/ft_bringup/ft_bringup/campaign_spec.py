@@ -28,9 +28,7 @@ scenario, so the same point has the same id in any campaign (``--resume`` relies
 from __future__ import annotations
 
 import copy
-import hashlib
 import itertools
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -121,9 +119,8 @@ def resolve_spec_path(name_or_path: str) -> Path:
 
 
 def point_id(scenario: Scenario) -> str:
-    """SHA-256 (hex) of a filled scenario as canonical JSON."""
-    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
+    """SHA-256 (hex) of a filled scenario as canonical JSON (``Scenario.sha256``)."""
+    return scenario.sha256()
 
 
 def override_item(key: str, value: Any) -> str:

@@ -12,9 +12,7 @@ an old log without them included, is computed as before (planner, ``twin_cache``
 
 from __future__ import annotations
 
-import hashlib
 import io
-import json
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -37,7 +35,7 @@ class SummaryInputs:
     (x, y [m], phi [rad]) of the original path at each (world frame); twin_rows: rows of the
     fault-free twin's effort (0: no failure, none kept); twin_steps: the steps of the shock window;
     twin_effort: the twin's applied torque at those steps [N m], one column per joint;
-    scenario_sha256: ``scenario_key`` of the scenario they were computed for."""
+    scenario_sha256: ``Scenario.sha256()`` of the scenario they were computed for."""
 
     path_time_s: np.ndarray
     path_pose: np.ndarray
@@ -48,7 +46,7 @@ class SummaryInputs:
 
     def for_scenario(self, scenario: Scenario) -> bool:
         """Whether these inputs were computed for ``scenario``."""
-        return self.scenario_sha256 == scenario_key(scenario)
+        return self.scenario_sha256 == scenario.sha256()
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
@@ -89,10 +87,6 @@ class SummaryInputs:
             return None
         return self.twin_effort
 
-
-def scenario_key(scenario: Scenario) -> str:
-    """SHA-256 (hex) of a filled scenario (canonical JSON of ``Scenario.to_dict()``)."""
-    return hashlib.sha256(json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def shock_window(time_s: np.ndarray, timeline: list[dict[str, Any]], rows: int) -> np.ndarray:
@@ -147,7 +141,7 @@ def compute(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> 
         steps = np.flatnonzero(shock_window(rec.time_s, timeline, min(rows, rec.effort.shape[0]))).astype(np.int64)
         effort = np.array(twin[steps])
     poses = path_poses(rec.scenario, times, planned_poses(rec))
-    return SummaryInputs(times, poses, rows, steps, effort, scenario_key(rec.scenario))
+    return SummaryInputs(times, poses, rows, steps, effort, rec.scenario.sha256())
 
 
 def from_attachment(data: bytes | None) -> SummaryInputs | None:

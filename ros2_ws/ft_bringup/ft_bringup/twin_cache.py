@@ -23,7 +23,6 @@ written atomically, so concurrent workers never read a half-written file). The c
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import tempfile
 from collections import OrderedDict
@@ -31,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ft_scenario.model import Scenario
+from ft_scenario.model import Scenario, canonical_json
 from ft_scenario.scenario import validate_scenario
 
 #: Scenario sections that act only once an actuator has failed (reset to their defaults in the twin).
@@ -91,8 +90,7 @@ def twin_key(scenario: Scenario) -> str:
     ``code_version``."""
     twin = twin_scenario(scenario).to_dict()
     twin["run"]["duration_s"] = None
-    text = json.dumps(twin, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(f"{code_version()}\n{text}".encode()).hexdigest()
+    return hashlib.sha256(f"{code_version()}\n{canonical_json(twin)}".encode()).hexdigest()
 
 
 def cache_dir() -> Path | None:
