@@ -174,6 +174,18 @@ def seeds_false_alarms(seeds: int, robots: list[str] | None = None) -> dict[tupl
     return out
 
 
+def write_cases(path: str, cases: list[Case]) -> None:
+    """Every case as one CSV row (the fields of ``Case``)."""
+    import csv  # noqa: PLC0415
+    from dataclasses import asdict, fields  # noqa: PLC0415
+
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=[f.name for f in fields(Case)])
+        w.writeheader()
+        for c in cases:
+            w.writerow(asdict(c))
+
+
 def pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else math.nan
 
@@ -184,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10, help="noise seeds of the fault-free runs (default 10)")
     ap.add_argument("--window", type=float, default=0.06, help="time after the onset a case runs [s]")
     ap.add_argument("--robots", default="serial,fivebar")
+    ap.add_argument("--errors", default=",".join(ERRORS), help=f"model-error levels (default {','.join(ERRORS)})")
+    ap.add_argument("--sensors", default="exact,encoder", help="exact, encoder or both (default)")
+    ap.add_argument("--cases", metavar="CSV", help="write every case to this CSV file")
     ap.add_argument("--no-grid", action="store_true", help="only the false alarms over --seeds noise seeds")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="a scenario override applied to every run (e.g. detection.noise_sigmas=4)")
@@ -202,9 +217,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"copied continuation vs straight run: max command difference {diff:.3g} N m")
     cases: list[Case] = []
     nominal_false = {}
+    errors, sensor_sets = args.errors.split(","), args.sensors.split(",")
+    for name in errors:
+        if name not in ERRORS:
+            print(f"benchmarks/detection.py: --errors: unknown level {name!r} (known: {', '.join(ERRORS)})")
+            return 2
+    for name in sensor_sets:
+        if name not in ("exact", "encoder"):
+            print(f"benchmarks/detection.py: --sensors: unknown value {name!r} (exact, encoder)")
+            return 2
     for robot in args.robots.split(","):
-        for error in ERRORS:
-            for noisy in (False, True):
+        for error in errors:
+            for noisy in [s == "encoder" for s in sensor_sets]:
                 got, nf = run_config(robot, error, noisy, onsets, args.window)
                 cases += got
                 nominal_false[(robot, error, "encoder" if noisy else "exact")] = nf
@@ -217,8 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     print(header)
     print("|" + "---|" * 9)
     for robot in args.robots.split(","):
-        for error in ERRORS:
-            for sensors in ("exact", "encoder"):
+        for error in errors:
+            for sensors in sensor_sets:
                 sel = [c for c in cases if (c.robot, c.error, c.sensors) == (robot, error, sensors)]
                 full = [c for c in sel if c.kind == "full"]
                 right = [c for c in full if c.detected and c.isolated == c.joint]
@@ -237,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"{pct(lat_strong, 95):.0f} / {max(lat_strong, default=math.nan):.0f} ({len(strong)}) | "
                       f"{len(pr)}/{len(part)} | {pct(eff_err, 95):.3f} / {max(eff_err, default=math.nan):.3f} | "
                       f"{miss_txt or '-'} |")
+    if args.cases:
+        write_cases(args.cases, cases)
     print("\nTargets: full isolated right where the actuator carries torque, latency p95 <= 10 ms and max "
           "<= 20 ms; partial 0.5 within 50 ms, effectiveness within 0.05.")
     wrong_kind = [c for c in cases if c.kind == "partial" and c.detected and c.kind_found != "partial"]

@@ -253,6 +253,9 @@ class Detection:
     effectiveness_window_s: float = leaf("float", 0.03, check=_positive)
     isolation_timeout_s: float = leaf("float", 0.05, check=_positive)
     settle_s: float = leaf("float", 0.005, check=_nonneg)
+    # isolation on the residual of the model whose parameter error is fitted online (docs/DECISIONS.md)
+    parameter_fit: str = leaf("str", "auto", choices=("auto", "always", "never"))  # auto: the five-bar
+    parameter_fit_delay_s: float = leaf("float", 0.05, check=_nonneg)
 
 
 @dataclass(frozen=True)

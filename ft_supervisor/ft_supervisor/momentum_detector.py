@@ -39,6 +39,7 @@ from ft_scenario.model import Scenario
 from ft_supervisor.detection import Detection
 from ft_supervisor.isolation import SignatureWindow, isolate
 from ft_supervisor.momentum_observer import MomentumObserver, uncertainty_factors
+from ft_supervisor.parameter_error import ParameterErrorFit
 
 REFINE_FACTOR = 3  # the degraded-stage refinement window, in effectiveness windows (0.09 s by default)
 REFINE_MIN_CHANGE = 0.005  # a refined effectiveness closer than this (relative) to the known one is not reported
@@ -55,8 +56,10 @@ class MomentumDetector:
 
     def __init__(self, observer: MomentumObserver, n: int, dt_s: float, debounce_steps: int,
                  max_unexplained: float, full_failure_below: float, effectiveness_window_steps: int,
-                 isolation_timeout_steps: int, settle_steps: int, initial_active: np.ndarray) -> None:
+                 isolation_timeout_steps: int, settle_steps: int, initial_active: np.ndarray,
+                 parameter_fit: ParameterErrorFit | None = None) -> None:
         self.obs = observer
+        self.fit = parameter_fit
         self.n = n
         self.dt = dt_s
         self.debounce = max(1, int(debounce_steps))
@@ -80,6 +83,7 @@ class MomentumDetector:
         self._quiet = 0
         self._ambiguous_reported = False
         self._r_prev = np.zeros(0)
+        self._phi_prev = np.zeros((0, 0))
         self._events: list[dict[str, Any]] = []
         self.residual = np.zeros(n)
         self.bound = np.zeros(n)
@@ -112,7 +116,8 @@ class MomentumDetector:
         coords = self.obs.model.coordinates(self.active)
         prev_terms = self.obs.terms
         tau_exp = self.effectiveness * np.asarray(tau_prev, dtype=float)
-        if k <= self._hold_until:
+        held = k <= self._hold_until
+        if held:
             self.obs.reset()
             self._window = None
             self._history.clear()
@@ -124,9 +129,10 @@ class MomentumDetector:
         over = self.obs.over() & monitored
         self._publishable(coords, self.obs.r_alarm, b, over)
         r = np.where(monitored, r, 0.0)  # a failed (locked) joint's row holds its brake and lock torques
+        phi = self._phi_update(sample, coords, held, monitored)
         out: list[Detection] = []
-        if k <= self._hold_until or prev_terms is None or self.obs.terms is None:
-            self._r_prev = r.copy()
+        if held or prev_terms is None or self.obs.terms is None:
+            self._r_prev, self._phi_prev = r.copy(), phi.copy()
             self._history.clear()
             return out
         if self._window is None and over.any():
@@ -134,32 +140,57 @@ class MomentumDetector:
             self._event(k, "RESIDUAL_ALARM", coordinates=[int(coords[i]) for i in np.flatnonzero(over)])
         if self._window is not None:
             metric = self.obs.metric_mass(prev_terms.mass)
+            r_fit = self._corrected(r, phi)
             for w in self._windows:
-                w.add(r, prev_terms.s_t, tau_exp, metric)
+                w.add(r_fit, prev_terms.s_t, tau_exp, metric)
             self._window = max(self._windows, key=_explained)
             det = self._decide(k)
             if det is not None:
                 out.append(det)
-        elif self._stage == Stage.DEGRADED:
-            det = self._refine_step(k, r, prev_terms.s_t, tau_exp, self.obs.metric_mass(prev_terms.mass))
-            if det is not None:
-                out.append(det)
-        self._history.append((self._r_prev.copy(), r.copy(), prev_terms.s_t, tau_exp,
-                              self.obs.metric_mass(prev_terms.mass)))
-        self._r_prev = r.copy()
+        else:
+            if self.fit is not None:
+                self.fit.take_in(r, monitored)
+            if self._stage == Stage.DEGRADED:
+                det = self._refine_step(k, r, prev_terms.s_t, tau_exp, self.obs.metric_mass(prev_terms.mass))
+                if det is not None:
+                    out.append(det)
+        self._history.append((self._r_prev.copy(), self._phi_prev.copy(), r.copy(), phi.copy(), prev_terms.s_t,
+                              tau_exp, self.obs.metric_mass(prev_terms.mass)))
+        self._r_prev, self._phi_prev = r.copy(), phi.copy()
         return out
+
+    def _phi_update(self, sample: JointSample, coords: tuple[int, ...], held: bool,
+                    monitored: np.ndarray) -> np.ndarray:
+        """The parameter regressor through the observer's recursion (restarted with it), monitored rows;
+        an empty array without the fit."""
+        if self.fit is None:
+            return np.zeros((len(coords), 0))
+        if held:
+            self.fit.reset()
+            self.fit.drop_pending()
+        phi = self.fit.update(sample.position, sample.velocity, coords)
+        return np.where(monitored[:, None], phi, 0.0)
+
+    def _corrected(self, r: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """The residual of the identified model, r - Phi c (r itself without the fit)."""
+        return r if self.fit is None else r - phi @ self.fit.c
 
     def _open_windows(self, k: int) -> None:
         """The windows of every onset tried: from the step before the alarm back ``LOOKBACK_STEPS``
         steps (as far as the observer has run since its last restart), each replayed to this step."""
         candidates = [j for j in range(self.n) if not self.failed[j]]
         hist = list(self._history)
-        self._windows = [SignatureWindow(self._r_prev, candidates, self.obs.k, self.dt, onset_step=k)]
+        if self.fit is not None:  # the fit stops at the step ``delay`` before the alarm and is frozen
+            self.fit.drop_pending()
+            self.fit.solve()
+        fix = self._corrected
+        self._windows = [SignatureWindow(fix(self._r_prev, self._phi_prev), candidates, self.obs.k, self.dt,
+                                         onset_step=k)]
         for back in range(1, len(hist) + 1):
-            r_before = hist[-back][0]
-            w = SignatureWindow(r_before, candidates, self.obs.k, self.dt, onset_step=k - back)
-            for _, r_h, s_t_h, tau_h, m_h in hist[-back:]:
-                w.add(r_h, s_t_h, tau_h, m_h)
+            r_before, phi_before = hist[-back][0], hist[-back][1]
+            w = SignatureWindow(fix(r_before, phi_before), candidates, self.obs.k, self.dt, onset_step=k - back)
+            for _, _, r_h, phi_h, s_t_h, tau_h, m_h in hist[-back:]:
+                w.add(fix(r_h, phi_h), s_t_h, tau_h, m_h)
             self._windows.append(w)
         self._window = self._windows[0]
         self._opened, self._quiet, self._ambiguous_reported = k, 0, False
@@ -281,11 +312,20 @@ def build_momentum_detector(scenario: Scenario) -> MomentumDetector:
                                     None if c is None else np.asarray(c, float))
     else:
         model = FiveBarMomentumModel(ctl_model)
+    factors = uncertainty_factors(det.model_uncertainty)
     observer = MomentumObserver(model, det.observer_gain_per_s, dt, scenario.sensors.velocity_noise_std_rad_s,
-                                det.noise_sigmas, det.threshold_floor_nm,
-                                uncertainty_factors(det.model_uncertainty), det.alarm_filter_per_s)
+                                det.noise_sigmas, det.threshold_floor_nm, factors, det.alarm_filter_per_s)
+    fit = None
+    if det.parameter_fit == "always" or (det.parameter_fit == "auto" and robot.kind == "fivebar"):
+        from ft_supervisor.parameter_error import build_parameter_fit  # noqa: PLC0415
+
+        # the residual's per-step noise: the velocity noise through p, or the floor's share of one sigma
+        noise = max(det.observer_gain_per_s * scenario.sensors.velocity_noise_std_rad_s,
+                    det.threshold_floor_nm / det.noise_sigmas)
+        fit = build_parameter_fit(robot.kind, ctl_model, det.observer_gain_per_s, dt, det.model_uncertainty,
+                                  factors[0], noise, scenario.steps(det.parameter_fit_delay_s))
     active = np.array(scenario.initial_active)
     return MomentumDetector(observer, len(names), dt, det.debounce_steps, det.max_unexplained,
                             det.full_failure_below, scenario.steps(det.effectiveness_window_s),
                             scenario.steps(det.isolation_timeout_s), scenario.steps(det.settle_s),
-                            active)
+                            active, fit)
