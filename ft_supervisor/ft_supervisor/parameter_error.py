@@ -40,7 +40,7 @@ import pinocchio as pin
 
 from ft_scenario.model import ModelUncertainty
 
-_FD_EPS = 1e-6  # central-difference step of dM/dq . qd [s]
+_FD_EPS = 1e-6  # forward-difference step of dM/dq . qd [s]
 FIT_FILTER_PER_S = 2.0  # the low-pass both r and Phi go through before the fit [1/s]
 
 
@@ -71,7 +71,7 @@ class ChainRegressor:
         y_mv = self._y(q, z, v) - y_g
         y_cv = self._y(q, v, z) - y_g
         e = _FD_EPS
-        y_mdot_v = (self._mass_times(q + e * v, v) - self._mass_times(q - e * v, v)) / (2 * e)
+        y_mdot_v = (self._mass_times(q + e * v, v) - y_mv) / e  # forward difference: error O(e |v|^3)
         return y_mv, y_cv, y_g, y_mdot_v
 
 

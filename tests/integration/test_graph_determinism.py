@@ -154,15 +154,28 @@ def residual_rows(mcap: Path) -> dict[int, np.ndarray]:
     return out
 
 
-def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any, tmp_path: Path) -> None:
+# the five-bar case runs the online parameter fit (detection.parameter_fit: auto) through the isolation
+MOMENTUM_CASES = {
+    "serial_observer_gain1": ([], "phi3", "full"),
+    "parallel_observer": (["faults=[{joint: leg2_phi2, time_s: 0.94, kind: partial, effectiveness: 0.5}]",
+                           "controller.model_error.inertia=0.1", "controller.model_error.com=0.05"],
+                          "leg2_phi2", "partial"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MOMENTUM_CASES))
+def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any, tmp_path: Path, name: str) -> None:
     """``detection.method: momentum``: the node graph detects the failure from what the supervisor
     measures (it does not subscribe to /ft/fault_truth), and both layouts give the direct runner's
-    positions and residuals to 1e-12 and the same detection."""
+    positions and residuals to 1e-12 and the same detection (joint, onset, effectiveness estimate)."""
     from ft_bringup.detection_scores import score  # noqa: PLC0415
     from ft_bringup.run_record import load_run  # noqa: PLC0415
 
+    extra, joint, kind = MOMENTUM_CASES[name]
     sets = [x for x in graph_api.SHORT_FAILURE if not x.startswith("detection.")]
-    scenario = graph_api.load("serial_observer_gain1", sets)
+    if extra:
+        sets = [x for x in sets if not x.startswith("faults.")] + extra
+    scenario = graph_api.load(name, sets)
     dt_ns = round(scenario.run.dt_s * 1e9)
     runs, residuals, found = {}, {}, {}
     for mode in ("separate", "composed", "direct"):
@@ -176,7 +189,11 @@ def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any,
         residuals[mode] = residual_rows(tmp_path / mode / "run.mcap")
         found[mode] = score(scenario, load_run(tmp_path / mode / "run.mcap").events)["true_failures"]
     (failure,) = found["direct"]
-    assert failure["isolated_joint"] == "phi3" and 0 < failure["detection_latency_s"] <= 0.01
+    assert failure["isolated_joint"] == joint and failure["detected_kind"] == kind
+    if kind == "full":
+        assert 0 < failure["detection_latency_s"] <= 0.01
+    else:
+        assert 0 < failure["detection_latency_s"] <= 0.05 and abs(failure["effectiveness_estimated"] - 0.5) <= 0.05
     steps = sorted(runs["direct"])
     for mode in ("separate", "composed"):
         assert sorted(runs[mode]) == steps and sorted(residuals[mode]) == steps, mode

@@ -116,3 +116,20 @@ def test_a_partial_five_bar_failure_with_large_model_error_is_isolated_with_its_
     found = [d for d in sup.detections if d.joint == 0 and d.kind == "partial"]
     good = bool(found) and found[0].detected_step - 1000 <= 50 and abs(found[0].effectiveness - 0.5) <= 0.05
     assert good == (fit == "auto"), sup.detections
+
+
+def test_the_fit_leaves_the_alarm_alone() -> None:
+    """The alarm statistic and its bound are the declared-uncertainty ones with or without the fit (it
+    acts only on the isolation after an alarm), so the false-alarm record holds for both."""
+    runs = {}
+    for fit in ("auto", "never"):
+        s = load_scenario("parallel_nominal", [*MOMENTUM, *BIG_ERROR, f"detection.parameter_fit={fit}",
+                                               "sensors.velocity_noise_std_rad_s=0.001", "sensors.seed=4"])
+        rows = []
+        for _, _, _, sup in _run(s, 1500):
+            det = sup.detector
+            rows.append(np.concatenate([det.residual, det.bound, det.alarm.astype(float)]))
+        runs[fit] = np.array(rows)
+        assert not sup.detections
+    assert sup.detector.fit is None  # "never" builds no fit
+    np.testing.assert_array_equal(runs["auto"], runs["never"])
