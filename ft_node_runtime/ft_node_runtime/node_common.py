@@ -79,20 +79,45 @@ class TeardownWatchdog:
     node loop arms it when the loop ends; ``arm_on_signals`` also arms it from a thread woken by
     SIGINT/SIGTERM through ``signal.set_wakeup_fd``, which works while the main thread is blocked in
     C code (where Python signal handlers never run).
+
+    A C call can also block while holding the GIL (Fast DDS's participant teardown waiting for a
+    callback that waits for the GIL), and then no Python thread runs. So every ``arm`` also sets two
+    deadlines that need no interpreter: ``faulthandler`` prints every thread's stack at the deadline
+    + ``NATIVE_GRACE_S`` / 2, and a POSIX timer (``native_exit_timer``) calls ``_exit(code)`` at the
+    deadline + ``NATIVE_GRACE_S``.
     """
+
+    #: How long after the Python deadline the interpreter-free exit comes [s].
+    NATIVE_GRACE_S = 1.0
 
     def __init__(self, label: str) -> None:
         import threading
 
+        from ft_node_runtime.native_exit_timer import NativeExitTimer
+
         self.label = label
         self.phase = "loop"
-        self.code = EXIT_OK
+        self._code = EXIT_OK
         self._cond = threading.Condition()
         self._deadline: float | None = None
         self._armed_for = 0.0
         self._done = False
+        self._native = NativeExitTimer()
         self._thread = threading.Thread(target=self._watch, name="teardown-watchdog", daemon=True)
         self._thread.start()
+
+    @property
+    def code(self) -> int:
+        """The exit code a forced exit ends the process with."""
+        return self._code
+
+    @code.setter
+    def code(self, value: int) -> None:
+        with self._cond:
+            changed = value != self._code
+            self._code = value
+            if changed and self._deadline is not None and not self._done:
+                self._arm_native()
 
     def arm(self, timeout_s: float) -> None:
         with self._cond:
@@ -100,6 +125,19 @@ class TeardownWatchdog:
             if self._deadline is None or deadline < self._deadline:
                 self._deadline, self._armed_for = deadline, timeout_s
                 self._cond.notify_all()
+                self._arm_native()
+
+    def _arm_native(self) -> None:
+        """The interpreter-free stack dump and exit for the current deadline and code (under _cond)."""
+        import faulthandler
+
+        assert self._deadline is not None
+        left = max(self._deadline - time.monotonic(), 0.0)
+        try:
+            faulthandler.dump_traceback_later(left + self.NATIVE_GRACE_S / 2, exit=False, file=sys.stderr)
+        except (ValueError, OSError, AttributeError):  # no usable stderr (closed, replaced by an object)
+            pass
+        self._native.arm(left + self.NATIVE_GRACE_S, self._code)
 
     def arm_on_signals(self, timeout_s: float) -> bool:
         """Arm with ``timeout_s`` when SIGINT or SIGTERM arrives (main thread only; False elsewhere)."""
@@ -138,16 +176,21 @@ class TeardownWatchdog:
             if self._done:
                 return
         print(f"{self.label}: warning: stopping took more than {self._armed_for:g} s (hung in {self.phase}); "
-              f"forcing exit with code {self.code}", file=sys.stderr, flush=True)
+              f"forcing exit with code {self._code}", file=sys.stderr, flush=True)
         faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
         sys.stderr.flush()
         sys.stdout.flush()
-        os._exit(self.code)
+        os._exit(self._code)
 
     def done(self) -> None:
+        import faulthandler
+
         with self._cond:
             self._done = True
             self._cond.notify_all()
+            self._native.cancel()
+            if self._deadline is not None:
+                faulthandler.cancel_dump_traceback_later()
 
 
 class StopRequest:

@@ -340,6 +340,37 @@ def test_teardown_watchdog_ends_a_hung_teardown_with_its_code() -> None:
     assert 'File "<string>", line 6 in <module>' in proc.stderr  # where the main thread hangs
 
 
+# A C call that blocks while holding the GIL (what Fast DDS's participant teardown did in a planner:
+# rcl_node_fini -> DomainParticipant::set_listener, waiting for a callback that waits for the GIL):
+# libc sleep() through ctypes.PyDLL keeps the GIL, so the Python watchdog thread never runs.
+HOLDS_THE_GIL_IN_TEARDOWN = ("import ctypes\n"
+                             "from ft_node_runtime import node_common\n"
+                             "w = node_common.TeardownWatchdog('stuck')\n"
+                             "w.phase = 'destroy_node'\n"
+                             "w.arm(0.5)\n"
+                             "w.code = 3\n"
+                             "ctypes.PyDLL(None).sleep(30)\n")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="POSIX timers through glibc")
+def test_teardown_watchdog_ends_a_teardown_that_holds_the_gil() -> None:
+    proc = subprocess.run([sys.executable, "-c", HOLDS_THE_GIL_IN_TEARDOWN], capture_output=True, text=True,
+                          timeout=25)
+    assert proc.returncode == 3, proc.stderr  # the code set after arming, not a death by signal
+    assert "stopping took more than" not in proc.stderr  # the Python thread never got the GIL
+    assert "Timeout (0:00:0" in proc.stderr  # faulthandler's dump, about 0.5 s after the deadline
+    assert 'File "<string>", line 7 in <module>' in proc.stderr  # where the main thread holds the GIL
+
+
+def test_teardown_watchdog_done_disarms_the_native_exit() -> None:
+    proc = subprocess.run([sys.executable, "-c", "import time\nfrom ft_node_runtime import node_common\n"
+                           "w = node_common.TeardownWatchdog('quick')\nw.arm(0.2)\nw.code = 4\nw.done()\n"
+                           "time.sleep(2.0)\nprint('still here', flush=True)\n"],
+                          capture_output=True, text=True, timeout=25)
+    assert proc.returncode == 0 and "still here" in proc.stdout, proc.stderr
+    assert "Timeout" not in proc.stderr
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_teardown_watchdog_is_armed_by_a_signal_the_blocked_loop_never_sees(sig: int) -> None:
     p = process_tools.start_process("blocked", [sys.executable, "-c", HANGS_AFTER_A_SIGNAL])
