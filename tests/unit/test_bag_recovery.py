@@ -17,6 +17,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 from ft_bringup.bag import BagWriter, TopicSpec, bag_info, decode, read_messages, tools
+from ft_bringup.bag.reader import ScanState, scan
 from ft_msgs_py.cdr import serialize
 
 SYNC_PERIOD_S = 0.3
@@ -250,9 +251,16 @@ def test_recover_of_a_finalized_bag_is_a_faithful_copy(tmp_path: Path) -> None:
     with BagWriter(src, specs) as w:
         for i in range(10):
             w.write_msg('/joint_states', JointState(name=['j1'], position=[float(i)]), BASE_NS + i * STEP_NS)
+        w.add_metadata('ft_recorder', {'steps': '10'})
+        w.add_attachment('inputs.npz', 'application/x-npz', b'\x00\x01 bytes of a summary')
     out = tmp_path / 'copy.mcap'
     result = tools.recover(src, out)
     assert result['messages'] == 10 and not result['source_truncated'] and result['source_had_footer']
+    assert result['attachments'] == 1
+    copied = ScanState(out)
+    assert sum(1 for _ in scan(out, copied)) == 10
+    assert copied.attachments == {'inputs.npz': ('application/x-npz', b'\x00\x01 bytes of a summary')}
+    assert copied.metadata['ft_recorder'] == {'steps': '10'}
     a, b = bag_info(src), bag_info(out)
     assert [(t['name'], t['type'], t['count'], t['qos'], t['type_hash']) for t in a['topics']] == \
         [(t['name'], t['type'], t['count'], t['qos'], t['type_hash']) for t in b['topics']]

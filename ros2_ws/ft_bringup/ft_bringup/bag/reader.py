@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 
 import yaml
 from mcap.exceptions import InvalidMagic
-from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from . import msgdefs, qos_yaml
@@ -40,6 +40,8 @@ class ScanState:
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: name -> (media type, data) of every attachment read whole (CRC checked)
+    attachments: dict[str, tuple[str, bytes]] = field(default_factory=dict)
     has_footer: bool = False
     truncated: bool = False
     error: str | None = None
@@ -93,6 +95,8 @@ def scan(path: str | os.PathLike, state: ScanState | None = None) -> Iterator[Me
                 state.schemas[record.id] = record
             elif isinstance(record, Metadata):
                 state.metadata[record.name] = dict(record.metadata)
+            elif isinstance(record, Attachment):
+                state.attachments[record.name] = (record.media_type, bytes(record.data))
             elif isinstance(record, Header):
                 state.header = record
             elif isinstance(record, Footer):

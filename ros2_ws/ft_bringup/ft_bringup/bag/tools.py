@@ -123,7 +123,8 @@ def _type_hash(channel: Any, type_name: str) -> str:
 
 def recover(src: str | os.PathLike, dst: str | os.PathLike, *, force: bool = False) -> dict[str, Any]:
     """Copy every readable message of ``src`` into a finalized bag ``dst`` (same schemas, channels,
-    QoS, type hashes and extra metadata; fresh rosbag2 metadata). Returns counts and time span (ns).
+    QoS, type hashes, extra metadata, the other metadata records and the attachments read whole; fresh
+    rosbag2 metadata). Returns counts and time span (ns).
     Raises FileExistsError if ``dst`` exists and not ``force``; ValueError if ``src`` is not MCAP.
     """
     src, dst = Path(src), Path(dst)
@@ -171,6 +172,11 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, force: bool = Fal
                 end = msg.log_time if end is None else max(end, msg.log_time)
             msg = next(messages, None)
         register_known()
+        for name, record in state.metadata.items():  # e.g. the recorder's accounting
+            if name not in ('rosbag2', EXTRA_METADATA_NAME):
+                out.add_metadata(name, record)
+        for name, (media_type, data) in state.attachments.items():  # e.g. the summary's inputs
+            out.add_attachment(name, media_type, data)
         out.close()
         os.replace(tmp, dst)
     except BaseException:
@@ -179,7 +185,7 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike, *, force: bool = Fal
         raise
     return {'messages': count, 'skipped': skipped, 'start_ns': start, 'end_ns': end,
             'source_truncated': state.truncated, 'source_had_footer': state.has_footer, 'error': state.error,
-            'topics': len(mapped), 'output': str(dst)}
+            'topics': len(mapped), 'attachments': len(state.attachments), 'output': str(dst)}
 
 
 def run_recover(args: argparse.Namespace) -> int:
@@ -211,7 +217,8 @@ def run_recover(args: argparse.Namespace) -> int:
         print(f"ft recover: {args.log}: no recoverable message ({result.get('error') or state}); nothing written",
               file=sys.stderr)
         return 1
-    print(f"recovered {result['messages']} messages on {result['topics']} topics from {args.log} "
+    attached = f" and {result['attachments']} attachment(s)" if result['attachments'] else ''
+    print(f"recovered {result['messages']} messages on {result['topics']} topics{attached} from {args.log} "
           f"({state}); span {span}; wrote {result['output']}")
     if result['skipped']:
         print(f"ft recover: skipped {result['skipped']} messages on channels without schema", file=sys.stderr)
