@@ -238,3 +238,28 @@ def test_a_false_alarm_is_acted_on_and_counted(tmp_path):
     else:
         assert "BRAKE_ENGAGED" in names and summary["failures"][0]["false_alarm"] is True
     assert summary["success"] is False or summary["failures"]
+
+
+def test_detections_after_the_plants_own_safe_stop_are_no_false_alarms(tmp_path):
+    """Gains that blow the plant up in two steps: the simulator's state guard brakes and holds every
+    joint (the supervisor is not told), its detector then reads the standstill against the commands and
+    reports failures. The summary lists them after the safe stop, never as false alarms."""
+    from ft_bringup.detection_scores import score  # noqa: PLC0415
+    from ft_bringup.run_record import load_run  # noqa: PLC0415
+    from ft_bringup.summary import compute_summary  # noqa: PLC0415
+
+    s = load_scenario("serial_nominal", [*MOMENTUM, "controller.gains={kp: 1.0e+8, ki: 1.0, kv: 1.0e+6}",
+                                         "run.duration_s=0.4"])
+    simulate(s, tmp_path / "run.mcap")
+    rec = load_run(tmp_path / "run.mcap")
+    summary = compute_summary(rec)
+    assert summary["safe_stop"].startswith("plant state diverged at step")
+    stop_step = next(e["step"] for e in rec.events if e["event"] == "SAFE_STOP")
+    later = [e for e in rec.events if e["event"] == "FAILURE_DETECTED"]
+    assert later and all(e["step"] > stop_step for e in later)  # the detector went on
+    assert summary["false_alarms"] == 0 and summary["false_alarm_detections"] == []
+    assert summary["failures"] and all(f["after_safe_stop"] and f["false_alarm"] is False
+                                       for f in summary["failures"])
+    # the same detections without the safe stop in the log would be false alarms
+    without = [e for e in rec.events if e["event"] != "SAFE_STOP"]
+    assert len(score(s, without)["false_alarms"]) == len(later)

@@ -11,6 +11,12 @@ with onset <= k on the same joint (isolation right); else to the earliest unmatc
 effectiveness refined, or a partial found full), it belongs to that failure; else it is a false alarm:
 a detection with no failure behind it. A fault with effectiveness 1 delivers the full torque: it is
 no failure and is never counted as missed.
+
+A detection after the run's first safe stop (``SAFE_STOP``, any source) is neither: from then on the
+plant is braked and held and ignores every command, so what the detector reads is the standstill, not
+an actuator. It matters when the simulator stopped the plant by itself (a diverged state, an invalid
+command, a lost peer), which the supervisor is not told: its detector goes on, and its findings are
+listed with ``after_safe_stop: true`` and no truth.
 """
 
 from __future__ import annotations
@@ -57,7 +63,14 @@ def score(scenario: Scenario, events: Sequence[Mapping[str, Any]]) -> dict[str, 
     owner: dict[str, int] = {}
     false_alarms: list[dict[str, Any]] = []
     matched: list[tuple[dict[str, Any], int | None]] = []  # every detection and its true failure
+    stops = [int(ev["step"]) for ev in events if ev.get("event") == "SAFE_STOP"]
+    stopped_at = min(stops) if stops else None
+    after_stop: set[tuple[int, str | None]] = set()
     for det in detections(events):
+        if stopped_at is not None and det["step"] > stopped_at:
+            after_stop.add((det["step"], det["joint"]))
+            matched.append((det, None))
+            continue
         open_ = [i for i, t in enumerate(truth) if i not in first and t["onset_step"] <= det["step"]]
         same = [i for i in open_ if truth[i]["joint"] == det["joint"]]
         if same or open_:
@@ -82,6 +95,8 @@ def score(scenario: Scenario, events: Sequence[Mapping[str, Any]]) -> dict[str, 
             "isolation_correct": None if t is None else det["joint"] == t["joint"],
             "false_alarm": t is None,
         }
+        if (det["step"], det["joint"]) in after_stop:
+            by_step[(det["step"], det["joint"])].update(false_alarm=False, after_safe_stop=True)
     per_failure = []
     for i, t in enumerate(truth):
         det = first.get(i)

@@ -8,7 +8,9 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
   (``ft_bringup.detection_scores``: true joint and onset, ``detection_latency_s`` = detected minus
   true onset, ``isolation_correct``, ``false_alarm``). ``true_failures``: every true failure and its
   first detection (null if missed); ``false_alarms``: how many detections had no failure behind them
-  (``false_alarm_detections`` lists them; the supervisor acted on each as on a real one).
+  (``false_alarm_detections`` lists them; the supervisor acted on each as on a real one). A detection
+  after the run's first safe stop (the plant braked and held: the simulator's own guard stopped it, and
+  the supervisor, not told, read the standstill) is neither: ``after_safe_stop`` is true in its entry.
   A cycle that a later detection restarts before its recovery ends is ``superseded`` (that key is
   true in its entry, absent otherwise): its recovery_end stays null and the later cycle's recovery
   covers it.
