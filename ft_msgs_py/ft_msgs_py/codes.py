@@ -56,6 +56,7 @@ class Strategy(IntEnum):
     FAILURE_POINT = 0  # A -> B -> A': back to the point of failure, the rest of the path delayed
     REJOIN = 1  # A -> B -> C: onto a later point of the original path, on the original clock
     REPOSITION = 2  # serial: steer the failed joint to a lock angle that keeps the path feasible, then A'
+    TRACK = 3  # serial: once the brake holds, blend onto the moving path on the original clock, no stop
 
     @classmethod
     def from_name(cls, name: str) -> Strategy:

@@ -262,7 +262,8 @@ class Detection:
 class Recovery:
     """What happens after a detected failure (docs/DECISIONS.md, "Recovery")."""
 
-    strategy: str = leaf("str", "failure_point", choices=("failure_point", "rejoin", "reposition"))
+    # track (serial): follow the moving path with the locked arm once the brake holds (track_recovery)
+    strategy: str = leaf("str", "failure_point", choices=("failure_point", "rejoin", "reposition", "track"))
     # serial: follow (x, y, phi) 'pose', (x, y) 'position', or 'auto': the pose where feasible
     task: str = leaf("str", "auto", choices=("pose", "position", "auto"))
     # the recovery polynomial's longest duration when stretched for robot.torque_limits_nm [s]
@@ -278,6 +279,8 @@ class Recovery:
     recovery_s: float = leaf("float", 0.5, check=_positive)
     rejoin_lead_s: float = leaf("float", 0.0, check=_nonneg)
     emergency_reference: str = leaf("str", "hold", choices=("hold", "decelerate"))
+    # strategy track: the largest joint acceleration the blend onto the moving path adds [rad/s^2]
+    track_max_accel_rad_s2: float = leaf("float", 2.0, check=_positive)
     min_active_set_condition: float = leaf("float", 50.0, check=_positive)
     # a detected partial failure is compensated (command / effectiveness) down to this effectiveness
     partial_min_effectiveness: float = leaf("float", 0.3, check=_fraction)

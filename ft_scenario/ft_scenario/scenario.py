@@ -327,6 +327,9 @@ def _cross_checks(s: dict[str, Any], source: str) -> None:
     if s["recovery"]["strategy"] == "reposition" and robot["kind"] != "serial":
         raise ScenarioError(f"{source}: recovery.strategy: 'reposition' steers a failed serial joint "
                             f"(got it for a {robot['kind']} robot)")
+    if s["recovery"]["strategy"] == "track" and robot["kind"] != "serial":
+        raise ScenarioError(f"{source}: recovery.strategy: 'track' follows the path with a locked serial joint "
+                            f"(got it for a {robot['kind']} robot)")
     duration = run_duration_s(s)
     if s["run"]["duration_s"] is None:
         s["run"]["duration_s"] = duration

@@ -29,6 +29,7 @@ from ft_scenario.model import Scenario
 from ft_supervisor.planner_kinematics import PlannerKinematics, build_planner_kinematics, track_task
 from ft_supervisor.recovery_plan import RecoveryPlanner, build_recovery_planner
 from ft_supervisor.serial_recovery import Cycle, constant_target, target_function
+from ft_supervisor.track_recovery import PathOffsetSegment, TrackRecovery, blend_reference, build_track_recovery
 from ft_supervisor.trajectories import QuinticSegment
 
 EMERGENCY_REFERENCES = ("hold", "decelerate")
@@ -39,7 +40,7 @@ class PlannerCore:
 
     def __init__(self, kinematics: PlannerKinematics, dt_s: float, emergency_reference: str = "hold",
                  recovery: RecoveryPlanner | None = None, strategy: Strategy = Strategy.FAILURE_POINT,
-                 emergency_steps: int = 0) -> None:
+                 emergency_steps: int = 0, track: TrackRecovery | None = None) -> None:
         if emergency_reference not in EMERGENCY_REFERENCES:
             raise ValueError(f"recovery.emergency_reference: one of {EMERGENCY_REFERENCES} "
                              f"(got {emergency_reference!r})")
@@ -63,6 +64,8 @@ class PlannerCore:
         self.strategy = strategy
         self.emergency_steps = emergency_steps
         self._cycle: Cycle | None = None
+        self.track = track  # strategy track: stage II ends when the brake holds (track_recovery)
+        self._track_ik: np.ndarray | None = None
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
@@ -153,16 +156,26 @@ class PlannerCore:
             cyc = self._cycle = Cycle(mode.detected_step, mode.emergency_end_step,
                                       target_function(self.strategy, mode.target_path_time_s, mode.recovery_end_step,
                                                       self.dt_s, self.kin.duration_s))
+            if self.track is not None:
+                cyc.emergency_end_step = self.track.longest_end(mode.detected_step)
         t = step * self.dt_s
+        if (self.track is not None and step < cyc.emergency_end_step
+                and self.track.at_rest_after(sample, cyc.detected_step, mode.failed)):
+            cyc.emergency_end_step = step  # the supervisor decides the same from this sample
         while True:
             if step < cyc.emergency_end_step:
                 return self._emergency(step, sample, (cyc.detected_step, cyc.emergency_end_step),
                                        cyc.emergency_end_step, controlled, locked, mode.target_path_time_s)
             plan = cyc.plan
             if plan is None or plan.start_step != cyc.emergency_end_step:
-                plan = cyc.plan = self.recovery.plan(sample, mode.failed, mode.active, cyc.emergency_end_step,
-                                                     cyc.target_for, allow_reposition=not cyc.repositioned,
-                                                     tasks=cyc.tasks)
+                if self.track is not None:
+                    plan = cyc.plan = self.track.plan(self.recovery, sample, mode.failed, mode.active,
+                                                 cyc.emergency_end_step, mode.path_time_offset_s)
+                    self._track_ik = None
+                else:
+                    plan = cyc.plan = self.recovery.plan(sample, mode.failed, mode.active, cyc.emergency_end_step,
+                                                         cyc.target_for, allow_reposition=not cyc.repositioned,
+                                                         tasks=cyc.tasks)
             if plan.kind != "reposition" or step <= plan.end_step:
                 break
             cyc.repositioned = True  # the brake engages at the plan's end: a second emergency stage
@@ -178,6 +191,15 @@ class PlannerCore:
             q[rep.joint], qd[rep.joint], qdd[rep.joint] = (float(x[0]) for x in rep.segment.evaluate(t))
             self._last = q
             return self._out(step, q, qd, qdd, controlled, plan.target_path_time_s)
+        if step < plan.end_step and isinstance(plan.segment, PathOffsetSegment):
+            guess = sample.position if self._track_ik is None else self._track_ik
+            try:
+                q, qd, qdd, self._track_ik = blend_reference(self.kin, plan.segment, t, plan.idx, locked, guess,
+                                                             plan.task)
+            except ValueError as exc:
+                return self._hold_reference(step, sample, controlled, locked, cyc.detected_step, str(exc))
+            self._last = q
+            return self._out(step, q, qd, qdd, controlled, plan.segment.path_time(t))
         if step < plan.end_step:
             return self._on_segment(step, sample, plan.segment.evaluate(t), plan.idx, locked, controlled,
                                     plan.target_path_time_s)
@@ -265,4 +287,4 @@ def build_planner_core(scenario: Scenario) -> PlannerCore:
     rec, dt = scenario.recovery, scenario.run.dt_s
     return PlannerCore(kin, dt, rec.emergency_reference, recovery=build_recovery_planner(scenario, kin),
                        strategy=Strategy.from_name(rec.strategy),
-                       emergency_steps=scenario.steps(rec.emergency_s))
+                       emergency_steps=scenario.steps(rec.emergency_s), track=build_track_recovery(scenario))

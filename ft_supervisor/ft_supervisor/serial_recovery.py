@@ -79,18 +79,26 @@ class SerialRecoveryStages:
     trajectory_end_s: float
     cycle: Cycle | None = None
     plans: list[RecoveryPlan] = field(default_factory=list)
+    track: Any = None  # strategy track: ft_supervisor.track_recovery.TrackRecovery (stage II ends at rest)
 
     def _cycle(self, m: SupervisorOutput) -> Cycle:
         if self.cycle is None or self.cycle.detected_step != m.detected_step:
             self.cycle = Cycle(m.detected_step, m.emergency_end_step,
                                target_function(self.strategy, m.target_path_time_s, m.recovery_end_step,
                                                self.dt_s, self.trajectory_end_s))
+            if self.track is not None:
+                self.cycle.emergency_end_step = m.emergency_end_step = self.track.longest_end(m.detected_step)
+                m.recovery_end_step = m.emergency_end_step + self.recovery_steps
         return self.cycle
 
     def _plan(self, cyc: Cycle, m: SupervisorOutput, sample: JointSample) -> RecoveryPlan:
         if cyc.plan is None or cyc.plan.start_step != cyc.emergency_end_step:
-            cyc.plan = self.planner.plan(sample, m.failed, m.active, cyc.emergency_end_step, cyc.target_for,
-                                         allow_reposition=not cyc.repositioned, tasks=cyc.tasks)
+            if self.track is not None:
+                cyc.plan = self.track.plan(self.planner, sample, m.failed, m.active, cyc.emergency_end_step,
+                                           m.path_time_offset_s)
+            else:
+                cyc.plan = self.planner.plan(sample, m.failed, m.active, cyc.emergency_end_step, cyc.target_for,
+                                             allow_reposition=not cyc.repositioned, tasks=cyc.tasks)
             self.plans.append(cyc.plan)
         return cyc.plan
 
@@ -111,6 +119,8 @@ class SerialRecoveryStages:
                                                  rep.joint))
             if k == plan.end_step:
                 self._end_reposition(sup, m, k, sample, cyc)
+        if self.track is not None and m.stage == Stage.EMERGENCY:  # stage II ends when the brake holds
+            self.track.stage_two(sup, m, k, sample, cyc, self.recovery_steps)
         if k == cyc.emergency_end_step - 1:
             self._plan(cyc, m, sample)
         if k == cyc.emergency_end_step:

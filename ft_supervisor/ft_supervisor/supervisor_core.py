@@ -15,7 +15,8 @@ Path time after recovery (what point of the original path the robot follows at t
 ``failure_point`` (A -> B -> A'): the recovery ends at the failure point, so the rest of the path is
 delayed by t_recovery_end - t_failure: path time tau = t - offset with offset += that delay.
 ``rejoin`` (A -> B -> C): the recovery ends at the path point of time t_recovery_end + rejoin_lead_s
-(on the original clock), offset = t_recovery_end - tau_C.
+(on the original clock), offset = t_recovery_end - tau_C. ``track`` (serial, ``track_recovery``): the
+arm blends onto the moving path once the brake holds; the offset stays that of the earlier failures.
 """
 
 from __future__ import annotations
@@ -193,10 +194,12 @@ class SupervisorCore:
         offset_prev = m.path_time_offset_s
         if m.strategy in (Strategy.FAILURE_POINT, Strategy.REPOSITION):
             tau_target = min(t_f - offset_prev, self.trajectory_end_s)
+        elif m.strategy == Strategy.TRACK:  # the path goes on on its clock (ft_supervisor.track_recovery)
+            tau_target = min(t_r - offset_prev, self.trajectory_end_s)
         else:
             tau_target = min(t_r + self.rejoin_lead_s - offset_prev, self.trajectory_end_s)
         m.target_path_time_s = tau_target
-        m.path_time_offset_s = t_r - tau_target
+        m.path_time_offset_s = offset_prev if m.strategy == Strategy.TRACK else t_r - tau_target
         m.stage = Stage.EMERGENCY
         if kind == "partial":
             return
@@ -308,10 +311,12 @@ def build_supervisor_core(scenario: Scenario) -> SupervisorCore:
     if robot.kind == "serial":
         from ft_supervisor.recovery_plan import build_recovery_planner  # noqa: PLC0415
         from ft_supervisor.serial_recovery import SerialRecoveryStages  # noqa: PLC0415
+        from ft_supervisor.track_recovery import build_track_recovery  # noqa: PLC0415
 
         stages = SerialRecoveryStages(build_recovery_planner(scenario, kinematics),
                                       Strategy.from_name(rec.strategy), scenario.steps(rec.emergency_s),
-                                      scenario.steps(rec.recovery_s), dt, scenario.trajectory.duration_s)
+                                      scenario.steps(rec.recovery_s), dt, scenario.trajectory.duration_s,
+                                      track=build_track_recovery(scenario))
     if robot.kind == "fivebar":
         model = kinematics.model  # the planner kinematics' five-bar (the true geometry): one model
     return SupervisorCore(

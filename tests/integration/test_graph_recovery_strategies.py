@@ -1,6 +1,7 @@
 """The new serial recovery strategies give the same numbers in the graph (both layouts) as in the
-direct runner: a repositioning of the failed joint (then the relaxed position task), and a recovery
-stretched for torque limits."""
+direct runner: a repositioning of the failed joint (then the relaxed position task), a recovery
+stretched for torque limits, and strategy track with the momentum detector (its stage II ends on the
+measured state, decided by the supervisor and the planner each from the same samples)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,9 @@ CASES = {
     # the paper's phi3 case after 200 ms of drift: reposition, then the position task; cut after recovery
     "reposition": ["recovery.strategy=reposition", "run.duration_s=5.95"],
     # a 2 s path, 20 ms detection, torque limits: the recovery is stretched (cut 0.24 s into it)
+    # the momentum detector and strategy track: stage II ends when the brake holds (measured), then the
+    # blend onto the moving path; cut 0.2 s into the blend
+    "track": ["detection.method=momentum", "recovery.strategy=track", "run.duration_s=4.9"],
     "torque_limits": ["trajectory.duration_s=2.0", "faults.0.time_s=0.94", "detection.latency_s=0.02",
                       "robot.torque_limits_nm=[91.6,55.8,29.4,9.0]", "run.duration_s=1.3"],
 }
@@ -51,6 +55,10 @@ def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path, c
     names = [e for e, _ in direct_events]
     if case == "reposition":
         assert "REPOSITION_START" in names and "REPOSITION_END" in names and "SAFE_STOP" not in names
+    elif case == "track":
+        steps = dict(direct_events)
+        assert "SAFE_STOP" not in names and steps["EMERGENCY_END"] - steps["FAILURE_DETECTED"] <= 10
+        assert steps["RECOVERY_START"] == steps["EMERGENCY_END"]
     else:
         starts = [e for e in load_run(tmp_path / "direct" / "run.mcap").events if e["event"] == "RECOVERY_START"]
         assert starts and starts[0]["stretch"] > 1.0

@@ -16,7 +16,7 @@ Definitions (positions are the end effector's (x, y) in the world frame [m]):
   covers it.
 - reference path time tau(t): t before the first failure; during a failure's stages I to III the
   failure point's path time (``failure_point``: the robot should be back at A') or the original clock
-  (``rejoin``); after its recovery t - offset (the delay the recovery put into the path).
+  (``rejoin``, ``track``); after its recovery t - offset (the delay the recovery put into the path).
 - ``peak_ee_deviation_m``: max |p(t) - path(tau(t))| from the first failure on (whole run if none).
 - ``internal_shock_nm``: per joint, the peak |effort(t) - effort_nominal(t)| over stages I and II of
   every failure, for joints whose actuator is healthy; effort_nominal is the same scenario run without
@@ -89,7 +89,8 @@ def reference_path_time(rec: RunRecord, timeline: list[dict[str, Any]]) -> np.nd
         t_f = f["failure"]
         t_r = f["recovery_end"] if f["recovery_end"] is not None else np.inf
         during = (t >= t_f) & (t < t_r)
-        tau[during] = f["target_path_time_s"] if strategy != "rejoin" else t[during] - offset_prev
+        on_clock = strategy in ("rejoin", "track")  # the path point the strategy heads for moves on
+        tau[during] = t[during] - offset_prev if on_clock else f["target_path_time_s"]
         after = t >= t_r
         tau[after] = t[after] - f["path_time_offset_s"]
         offset_prev = f["path_time_offset_s"]
