@@ -2,8 +2,9 @@
 
 Per full failure (in detection order): ``task`` of the recovery ('pose' or 'position'; null when none
 started), ``recovery_s`` and ``stretch`` (its duration over ``recovery.recovery_s``, > 1 when stretched
-for the torque limits), ``predicted_peak_torque_ratio`` (max |tau| / limit along the recovery polynomial
-by the controller's model), ``task_problems`` (why the tasks before it were not taken), and
+for the torque limits; for strategy ``track`` over the blend's duration from its acceleration budget),
+``predicted_peak_torque_ratio`` (max |tau| / limit along the recovery polynomial by the controller's
+model), ``task_problems`` (why the tasks before it were not taken), and
 ``reposition`` (null, or the steering's target, reached angle, error [rad], time taken [s] and the
 coupling measure ||M_pa|| / M_pp at its start, minimum and mean along the way; ``skipped_path_s``:
 the path time skipped when it rejoins beyond the failure point). ``torque_limits``:
