@@ -147,6 +147,31 @@ class PlanarChain:
         """Tip pose (x, y, phi), shape (3,)."""
         return self._fk(self._check("q", q))
 
+    def _links_many(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``_links`` of the rows of a float array q (m, n): the link vectors' x and y components (m, n)
+        [m] and the link angles (m, n) [rad], row i bit for bit ``_links(q[i])`` (cumulative sums along
+        the row, ``math.cos``/``math.sin`` of each angle, the same products)."""
+        phi = self.base_angle + q.cumsum(axis=1)
+        flat = phi.ravel().tolist()
+        lengths = self.lengths
+        lc = lengths * np.array([math.cos(p) for p in flat]).reshape(phi.shape)
+        ls = lengths * np.array([math.sin(p) for p in flat]).reshape(phi.shape)
+        return lc, ls, phi
+
+    def _tips_many(self, lc: np.ndarray, ls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_tip`` of each row: the base plus the link vectors, base first [m]."""
+        x, y = np.full(lc.shape[0], self._bx), np.full(lc.shape[0], self._by)
+        for i in range(self.n):
+            x = x + lc[:, i]
+            y = y + ls[:, i]
+        return x, y
+
+    def fk_many(self, q: np.ndarray) -> np.ndarray:
+        """Tip poses (x, y, phi) of the rows of a float array q (m, n), shape (m, 3): row i bit for bit
+        ``fk(q[i])``; unchecked."""
+        lc, ls, phi = self._links_many(q)
+        return np.column_stack([*self._tips_many(lc, ls), phi[:, -1]])
+
     def joint_positions(self, q: ArrayLike, *, validate: bool = True) -> np.ndarray:
         """World (x, y) of the base, of each further joint and of the tip, shape (n+1, 2).
         ``validate=False``: ``q`` is a list of n floats, unchecked."""
@@ -192,6 +217,27 @@ class PlanarChain:
         pose = np.array([*self._tip(lcl, lsl), phi])
         vel = np.array([-(ls @ w), lc @ w, w[-1]])
         acc = np.array([-(lc @ w2) - ls @ al, -(ls @ w2) + lc @ al, al[-1]])
+        return pose, vel, acc
+
+    def ee_derivatives_many(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``ee_derivatives`` of m states at once: float arrays of shape (m, n) in, (pose, vel, acc) of
+        shape (m, 3) out, row i bit for bit ``ee_derivatives(q[i], qd[i], qdd[i], validate=False)``:
+        the same operations in the same order (the link angles' cosines and sines by ``math``, the sums
+        over the links as the same numpy dot products of each row), unchecked."""
+        m = q.shape[0]
+        lc, ls, phi = self._links_many(q)
+        w = qd.cumsum(axis=1)
+        al = qdd.cumsum(axis=1)
+        w2 = w * w
+        x, y = self._tips_many(lc, ls)
+        dots = np.array([(c @ v, s @ v, c @ v2, s @ v2, c @ a, s @ a)
+                         for c, s, v, v2, a in zip(lc, ls, w, w2, al, strict=True)]).reshape(m, 6)
+        c_w, s_w, c_w2, s_w2, c_a, s_a = dots.T
+        pose = np.column_stack([x, y, phi[:, -1]])
+        vel = np.column_stack([-s_w, c_w, w[:, -1]])
+        acc = np.column_stack([-c_w2 - s_a, -s_w2 + c_a, al[:, -1]])
         return pose, vel, acc
 
 

@@ -107,6 +107,14 @@ class SerialPlant:
         pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
         return pose
 
+    def tip_poses(self, q: np.ndarray) -> np.ndarray:
+        """``tip_pose`` of the joint positions q (m, n) [rad] of m states, shape (m, 3): row i bit for
+        bit what ``tip_pose`` gives with ``self.q = q[i]`` (the direct runner's poses, computed in blocks
+        from the states it keeps)."""
+        poses = self._chain.fk_many(q)
+        poses[:, 2] = [math.atan2(math.sin(p), math.cos(p)) for p in poses[:, 2].tolist()]
+        return poses
+
     def energy(self) -> float:
         """Kinetic + gravitational potential energy [J] of the current state."""
         return self.dynamics.kinetic_energy(self.q, self.qd) + self.dynamics.potential_energy(self.q)

@@ -66,6 +66,20 @@ class SimulatorCore:
         """True end-effector pose (x, y, phi) in the world frame."""
         return self.plant.tip_pose()
 
+    def true_position(self) -> np.ndarray:
+        """The plant's joint positions now [rad] (its state; copy before keeping it)."""
+        return self.plant.q
+
+    @property
+    def has_ee_poses(self) -> bool:
+        """Whether ``ee_poses`` works for this plant (the serial arm; the five-bar's pose is per step)."""
+        return hasattr(self.plant, "tip_poses")
+
+    def ee_poses(self, positions: np.ndarray) -> np.ndarray:
+        """``ee_pose`` of each row of true joint positions (m, n) [rad] (``true_position`` kept at each
+        step), shape (m, 3), bit for bit (``has_ee_poses`` plants only)."""
+        return self.plant.tip_poses(positions)
+
     def pop_events(self) -> list[dict[str, Any]]:
         new = self.plant.events[self._plant_events_seen:]
         self._plant_events_seen = len(self.plant.events)

@@ -66,6 +66,7 @@ class PlannerCore:
         self._cycle: Cycle | None = None
         self.track = track  # strategy track: stage II ends when the brake holds (track_recovery)
         self._track_ik: np.ndarray | None = None
+        self._ahead = getattr(kinematics, "ahead", None)  # NominalAhead rows, where the kinematics has them
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
@@ -89,6 +90,10 @@ class PlannerCore:
             return self._out(step, q, zeros, zeros, controlled, float("nan"))
         if mode.detected_step < 0:
             tau = t - mode.path_time_offset_s
+            if self._ahead is not None:  # the nominal motion and path evaluated in blocks (same numbers)
+                q, qd, qdd, pose, vel, acc = self._ahead(step, self.dt_s, mode.path_time_offset_s)
+                self._last = q
+                return DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)
             q, qd, qdd = self.kin.nominal(tau)
             self._last = q
             return self._out(step, q, qd, qdd, controlled, tau)

@@ -69,6 +69,48 @@ def check_path(kin: PlannerKinematics, tau_from: float, tau_to: float, controlle
     return None
 
 
+AHEAD_STEPS = 250
+"""Steps of the nominal motion and path a ``NominalAhead`` block holds (the first block of a run 8)."""
+
+NominalRow = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(q, qd, qdd) [rad, rad/s, rad/s^2] of the nominal joint motion and (pose, vel, acc) of the tip on the
+original path at one path time; read-only views of a block."""
+
+
+class NominalAhead:
+    """The nominal 4-5-6 joint motion and the original path (its tip pose and derivatives) of a serial
+    arm for a block of consecutive steps, evaluated in one pass of array operations
+    (``Poly456Trajectory.evaluate_many``, ``PlanarChain.ee_derivatives_many``) instead of one step at a
+    time: both are known functions of the path time. Row i of a block is bit for bit what
+    ``evaluate`` and ``ee_derivatives`` give at tau_i = step_i dt - offset (``test_nominal_ahead``).
+    The planner asks for consecutive steps; a step outside the block, another dt or offset starts a
+    new block there (8 steps long unless it continues the last one)."""
+
+    def __init__(self, nominal: Poly456Trajectory, chain: PlanarChain, steps: int = AHEAD_STEPS) -> None:
+        self._nominal = nominal
+        self._chain = chain
+        self._steps = steps
+        self._start = self._end = 0
+        self._key: tuple[float, float] | None = None
+        self._rows: list[NominalRow] = []
+
+    def row(self, step: int, dt_s: float, offset_s: float) -> NominalRow:
+        key = (dt_s, offset_s)
+        if not (self._start <= step < self._end and key == self._key):
+            count = self._steps if step == self._end and key == self._key else min(8, self._steps)
+            self._fill(step, count, dt_s, offset_s)
+        return self._rows[step - self._start]
+
+    def _fill(self, step: int, count: int, dt_s: float, offset_s: float) -> None:
+        tau = np.arange(step, step + count) * dt_s - offset_s  # as step * dt - offset on floats
+        blocks = [*self._nominal.evaluate_many(tau)]
+        blocks += self._chain.ee_derivatives_many(*blocks)
+        for b in blocks:
+            b.flags.writeable = False  # shared rows: read them, do not modify them
+        self._rows = list(zip(*blocks, strict=True))
+        self._start, self._end, self._key = step, step + count, (dt_s, offset_s)
+
+
 class SerialPlannerKinematics:
     """The planar serial arm: nominal 4-5-6 motion of every joint; after a failure the arm with its
     failed joints locked (``LockedChain``) follows the path by closed-form inverse kinematics."""
@@ -82,6 +124,7 @@ class SerialPlannerKinematics:
         self._locked_chain: LockedChain | None = None
         self._motion_tau = float("nan")
         self._motion: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._ahead = NominalAhead(nominal, chain)
 
     def _joint_motion(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The nominal (q, qd, qdd) at ``tau``, kept for the last tau (the planner asks ``nominal`` and
@@ -97,6 +140,12 @@ class SerialPlannerKinematics:
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.chain.ee_derivatives(*self._joint_motion(tau), validate=False)
+
+    def ahead(self, step: int, dt_s: float, offset_s: float) -> NominalRow:
+        """``nominal(tau)`` and ``path(tau)`` at tau = step dt_s - offset_s [s] (the planner's nominal
+        phase), bit for bit, from a block of ``AHEAD_STEPS`` consecutive steps evaluated at once
+        (``NominalAhead``)."""
+        return self._ahead.row(step, dt_s, offset_s)
 
     def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
         return {j: float(q[j]) for j in mode.failed.nonzero()[0].tolist()}

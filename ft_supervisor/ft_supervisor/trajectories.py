@@ -92,6 +92,29 @@ class Poly456Trajectory:
         d = self._delta
         return self.q_start + s * d, (ds * inv_t) * d, (d2s * inv_t * inv_t) * d
 
+    def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at the finite times ``t`` [s] (shape (m,)), each of shape (m, n): row i is
+        ``evaluate(t[i])`` bit for bit (``s456`` of each time on floats, the rest the same operations
+        in the same order on arrays)."""
+        t = np.asarray(t, dtype=float)
+        m, n = t.shape[0], self.q_start.shape[0]
+        q = np.empty((m, n))
+        qd = np.zeros((m, n))
+        qdd = np.zeros((m, n))
+        before, after = t <= self.t0_s, t >= self.t_end_s
+        q[before] = self.q_start
+        q[after] = self.q_end
+        inside = ~(before | after)
+        if inside.any():
+            x = (t[inside] - self.t0_s) / self.duration_s
+            s, ds, d2s = (np.array(c) for c in zip(*map(s456, x.tolist()), strict=True))
+            inv_t = 1.0 / self.duration_s
+            d = self._delta
+            q[inside] = self.q_start + s[:, None] * d
+            qd[inside] = (ds * inv_t)[:, None] * d
+            qdd[inside] = (d2s * inv_t * inv_t)[:, None] * d
+        return q, qd, qdd
+
 
 class QuinticSegment:
     """Polynomial segment matching position, velocity and acceleration at both ends (per component).

@@ -94,7 +94,15 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
         # Ctrl-C / SIGTERM inside an MCAP write would finalise a half-written chunk: the writer holds the
         # signal until the message is stored, closes the file, then raises KeyboardInterrupt / SystemExit.
         writer.finalize_on_signals()
-    rows = StepRows(out_q, out_v, out_e, out_h, out_x, out_c, out_m, out_d)
+    # the serial arm's true tip poses are computed in blocks from the true positions kept at each step
+    # (``SimulatorCore.ee_poses``, the same numbers): before each flush of the log, and all at the end
+    batch_ee = sim.has_ee_poses
+    out_p = np.zeros((steps + 1, n)) if batch_ee else None
+
+    def fill_ee(rows: np.ndarray) -> None:
+        out_x[rows] = sim.ee_poses(out_p[rows])
+
+    rows = StepRows(out_q, out_v, out_e, out_h, out_x, out_c, out_m, out_d, fill_ee if batch_ee else None)
     step_writer = StepWriter(writer, names, dt, rows) if writer is not None else None
     view = build_arm_view(scenario) if writer is not None else None
     # the loop's garbage collections need not rescan what existed before the run (a sweep's or the
@@ -117,8 +125,12 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             cmd = ctl.compute(sample, desired, mode_prev)
             mode = sup.update(sample, truth if sup.needs_truth else None, cmd_prev)
             desired_next = plan.desired(k + 1, sample, mode_prev)
-            ee = sim.ee_pose()
-            out_q[k], out_e[k], out_c[k], out_x[k] = sample.position, sample.effort, cmd, ee
+            if not batch_ee:
+                out_x[k] = ee = sim.ee_pose()
+            else:
+                out_p[k] = sim.true_position()
+                ee = None if step_writer is None or step_writer.uses_rows(k) else sim.ee_pose()
+            out_q[k], out_e[k], out_c[k] = sample.position, sample.effort, cmd
             out_v[k], out_m[k], out_h[k] = sample.velocity, mode.to_list(), truth.health
             if k < steps:
                 out_d[k + 1] = desired_next.to_list()
@@ -143,6 +155,8 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             mode_prev, desired, cmd_prev = mode, desired_next, cmd
             if progress is not None and k % report_every == 0:
                 progress(k, steps, mode.stage.name)
+        if batch_ee:
+            out_x[:] = sim.ee_poses(out_p)
         wall = time.perf_counter() - t_start
         run_end = convert.run_end_event(steps, dt, "direct", wall)
         events_all.append(_as_logged(run_end))

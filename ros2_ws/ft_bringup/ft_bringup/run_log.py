@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -153,6 +153,9 @@ class StepRows:
     command: np.ndarray
     mode: np.ndarray
     desired: np.ndarray
+    #: called by ``StepWriter.flush`` with the steps (int array) it is about to write, before it reads
+    #: their rows: the runner fills what it computes in blocks (the serial arm's true tip poses)
+    prepare: Callable[[np.ndarray], None] | None = None
 
 
 #: With ``StepRows``, the block steps go to the file this many at a time (``StepWriter.flush``).
@@ -204,7 +207,7 @@ class StepWriter:
     ) -> None:
         t_ns = sample.step * self.dt_ns
         if self.block is not None and sample.step % CHECK_EVERY_STEPS:
-            if self.rows is not None and sample.step + 1 < self.rows.desired.shape[0]:
+            if self.uses_rows(sample.step):
                 self._pending.append(sample.step)
             else:  # no rows, or the last step (whose desired state the rows do not hold)
                 self.flush()
@@ -234,6 +237,13 @@ class StepWriter:
         if len(self._pending) >= BATCH_STEPS:
             self.flush()
 
+    def uses_rows(self, step: int) -> bool:
+        """Whether ``write_step`` of ``step`` (the next one) takes its per-step values from the rows, to
+        be written at the next ``flush``, instead of from its arguments (the first step, every
+        ``CHECK_EVERY_STEPS``-th and the last encode their arguments)."""
+        return (self.block is not None and step % CHECK_EVERY_STEPS != 0 and self.rows is not None
+                and step + 1 < self.rows.desired.shape[0])
+
     def flush(self) -> None:
         """Write the waiting block steps (from the rows) and the messages after each, in order."""
         if not self._pending:
@@ -242,6 +252,8 @@ class StepWriter:
         self._pending, self._after = [], {}
         r, block = self.rows, self.block
         assert r is not None and block is not None
+        if r.prepare is not None:
+            r.prepare(steps)
         rows = steps if steps[-1] - steps[0] + 1 != steps.shape[0] else slice(int(steps[0]), int(steps[-1]) + 1)
         t_ns = steps * self.dt_ns
         sec, nsec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
