@@ -48,6 +48,8 @@ class MomentumTerms:
     gravity: np.ndarray  # g_c = S^T g (m,)
     coriolis: np.ndarray  # h_c - g_c (m,)
     s_t: np.ndarray  # S^T (m, n): the generalized torque of each actuator's unit torque
+    # xd's noise per unit white noise of the n measured joint velocities (m, n); None: xd is measured
+    noise_map: np.ndarray | None = None
 
 
 def uncertainty_factors(uncertainty: ModelUncertainty) -> tuple[float, float, float]:
@@ -99,7 +101,9 @@ class SerialMomentumModel:
 class FiveBarMomentumModel:
     """The five-bar's closed-chain terms in the coordinates of an active pair, qd = S xd: the legs'
     M, C, g by Pinocchio, p = S^T M S xd and beta = Sdot^T M qd + S^T (C^T qd - g) (the loop's
-    constraint forces do no work along S), Sdot by a central difference of S along qd."""
+    constraint forces do no work along S), Sdot by a central difference of S along qd. xd is the
+    least-squares fit of all four measured joint velocities (``closed_chain_velocity_map``), not the
+    active pair's alone: every encoder measures the same two-dimensional motion."""
 
     def __init__(self, fivebar) -> None:  # noqa: ANN001 -- ft_robot_models.fivebar.FiveBarModel
         self.fb = fivebar
@@ -124,7 +128,8 @@ class FiveBarMomentumModel:
     def terms(self, q: np.ndarray, qd: np.ndarray, coords: tuple[int, ...]) -> MomentumTerms:
         fb = self.fb
         s = fb.dependent_velocity_map(q, coords)
-        xd = qd[list(coords)]
+        lsq = closed_chain_velocity_map(s)
+        xd = lsq @ qd
         v = s @ xd  # the joint velocity on the loop
         e = _MDOT_EPS
         s_dot = (fb.dependent_velocity_map(q + e * v, coords) - fb.dependent_velocity_map(q - e * v, coords)) / (2 * e)
@@ -134,7 +139,15 @@ class FiveBarMomentumModel:
         mc = 0.5 * (mc + mc.T)
         beta = s_dot.T @ mv + s.T @ (c.T @ v - g)
         coriolis = s.T @ (m @ (s_dot @ xd) + c @ v)
-        return MomentumTerms(s.T @ mv, beta, mc, s.T @ g, coriolis, s.T)
+        return MomentumTerms(s.T @ mv, beta, mc, s.T @ g, coriolis, s.T, lsq)
+
+
+def closed_chain_velocity_map(s: np.ndarray) -> np.ndarray:
+    """(S^T S)^-1 S^T (m, n): the least-squares independent velocities xd from all n measured joint
+    velocities, qd_measured = S xd + noise. Each joint's encoder is independent, so xd's noise is
+    sigma_v (S^T S)^-1 S^T n, at most that of the m active joints' own velocities (S^T S >= I; on the
+    paper's five-bar about 0.7 of it) and p = M_c xd's noise about half of it."""
+    return np.linalg.solve(s.T @ s, s.T)
 
 
 class MomentumObserver:
@@ -206,13 +219,16 @@ class MomentumObserver:
             self._env_alarm = (1.0 - a) * self._env_alarm + a * self.envelope
         self.terms = t
         m = t.mass
-        self.noise_std = self.k * self.sigma_v * np.sqrt((m * m).sum(axis=1))
+        n_map = m if t.noise_map is None else m @ t.noise_map  # p's noise per unit velocity noise
+        self.noise_std = self.k * self.sigma_v * np.sqrt((n_map * n_map).sum(axis=1))
         self.bound = self.floor + self.z * self.alarm_noise_ratio * self.noise_std + self._env_alarm
-        # the same test on M_c^-1 r_a, where the velocity noise is white and equal in every coordinate
+        # the same test on M_c^-1 r_a, where the velocity noise is xd's own (white and equal in every
+        # coordinate when xd is measured)
         m_inv = np.linalg.inv(self.metric_mass(m))
         self.r_white = m_inv @ self.r_alarm
+        white = 1.0 if t.noise_map is None else np.sqrt((t.noise_map * t.noise_map).sum(axis=1))
         self.bound_white = (np.abs(m_inv) @ (self.floor + self._env_alarm)
-                            + self.z * self.alarm_noise_ratio * self.k * self.sigma_v)
+                            + self.z * self.alarm_noise_ratio * self.k * self.sigma_v * white)
         return self.r
 
     def metric_mass(self, m: np.ndarray) -> np.ndarray:

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from ft_scenario.model import ModelUncertainty
+from ft_supervisor.momentum_observer import closed_chain_velocity_map
 
 _FD_EPS = 1e-6  # forward-difference step of dM/dq . qd [s]
 FIT_FILTER_PER_S = 2.0  # the low-pass both r and Phi go through before the fit [1/s]
@@ -112,7 +113,7 @@ class FiveBarParameterRegressor:
     def regressors(self, q: np.ndarray, qd: np.ndarray, coords: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
         fb = self.fb
         s = fb.dependent_velocity_map(q, coords)
-        v = s @ qd[list(coords)]
+        v = s @ (closed_chain_velocity_map(s) @ qd)  # the observer's xd (FiveBarMomentumModel)
         e = _FD_EPS
         s_dot = (fb.dependent_velocity_map(q + e * v, coords) - fb.dependent_velocity_map(q - e * v, coords)) / (2 * e)
         widths = [10 * (c.model.njoints - 1) for c in self.chains]

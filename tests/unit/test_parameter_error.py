@@ -133,3 +133,28 @@ def test_the_fit_leaves_the_alarm_alone() -> None:
         assert not sup.detections
     assert sup.detector.fit is None  # "never" builds no fit
     np.testing.assert_array_equal(runs["auto"], runs["never"])
+
+
+def test_the_five_bars_independent_velocity_is_fitted_to_all_four_encoders() -> None:
+    """xd = (S^T S)^-1 S^T qd: exact for a velocity on the loop, and the observer's noise term (the
+    bound's) is that of the fit: each coordinate's xd noise below the one encoder's sigma_v (about 0.7
+    at the paper's start), p's below that of M_c times the active pair's (measured: about half)."""
+    from ft_supervisor.momentum_observer import closed_chain_velocity_map  # noqa: PLC0415
+
+    s = load_scenario("parallel_nominal", MOMENTUM)
+    ctl = build_manipulator(s.robot, s.controller.model_error)
+    q, coords = initial_joint_positions(s), (0, 1)
+    smap = ctl.dependent_velocity_map(q, coords)
+    lsq = closed_chain_velocity_map(smap)
+    x = np.array([0.4, -0.9])
+    np.testing.assert_allclose(lsq @ (smap @ x), x, rtol=1e-12, atol=1e-12)
+    white = np.sqrt((lsq * lsq).sum(axis=1))
+    assert np.all(white < 0.8)
+    det = s.detection
+    obs = MomentumObserver(FiveBarMomentumModel(ctl), det.observer_gain_per_s, s.run.dt_s, 1e-3, 5.0, 0.2,
+                           uncertainty_factors(det.model_uncertainty))
+    obs.update(q, smap @ x, np.zeros(4), coords)
+    m = obs.terms.mass
+    active_only = det.observer_gain_per_s * 1e-3 * np.sqrt((m * m).sum(axis=1))
+    assert np.all(obs.noise_std < 0.6 * active_only)
+    np.testing.assert_allclose(obs.noise_std, det.observer_gain_per_s * 1e-3 * np.sqrt(((m @ lsq) ** 2).sum(axis=1)))
