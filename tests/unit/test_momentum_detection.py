@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from lockstep_by_hand import steps_by_hand
 
 from ft_bringup.direct_runner import simulate
-from ft_controller.controller_core import build_controller_core
 from ft_msgs_py import topics as T
 from ft_node_runtime import lockstep
 from ft_scenario.scenario import ScenarioError, load_scenario
@@ -22,27 +22,13 @@ NO_ERROR = ["controller.model_error.inertia=0", "controller.model_error.com=0"]
 
 
 def run_cores(scenario, steps: int, offset: np.ndarray | None = None, offset_from: int = 0):
-    """The direct runner's lockstep by hand; ``offset`` [N m] is added to the torque the plant gets
-    (not to the command the supervisor sees) from step ``offset_from`` on. Returns the supervisor and
-    the residual and bound of every step."""
-    sim, ctl = build_simulator_core(scenario), build_controller_core(scenario)
-    sup, plan = build_supervisor_core(scenario), build_planner_core(scenario)
-    mode_prev = sup.initial_mode()
-    sample = sim.sample()
-    desired = plan.desired(0, sample, mode_prev)
-    cmd_prev = np.zeros(sim.n)
-    residuals, bounds = [], []
-    for k in range(steps):
-        if k > 0:
-            sample = sim.sample()
-        cmd = ctl.compute(sample, desired, mode_prev)
-        mode = sup.update(sample, None, cmd_prev)
+    """The direct runner's lockstep by hand (``lockstep_by_hand``); ``offset`` [N m] is added to the torque
+    the plant gets (not to the command the supervisor sees) from step ``offset_from`` on. Returns the
+    supervisor and the residual and bound of every step."""
+    residuals, bounds, sup = [], [], None
+    for _, _, _, sup in steps_by_hand(scenario, steps, offset, offset_from):
         residuals.append(sup.detector.residual.copy())
         bounds.append(sup.detector.bound.copy())
-        desired_next = plan.desired(k + 1, sample, mode_prev)
-        applied = cmd if offset is None or k < offset_from else cmd + offset
-        sim.step(applied, mode_prev)
-        mode_prev, desired, cmd_prev = mode, desired_next, cmd
     return sup, np.array(residuals), np.array(bounds)
 
 

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from lockstep_by_hand import steps_by_hand
 
-from ft_controller.controller_core import build_controller_core
 from ft_robot_models.robots import build_manipulator, initial_joint_positions
 from ft_scenario.scenario import load_scenario
-from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.momentum_observer import (
     FiveBarMomentumModel,
     MomentumObserver,
@@ -17,8 +16,6 @@ from ft_supervisor.momentum_observer import (
     uncertainty_factors,
 )
 from ft_supervisor.parameter_error import build_parameter_fit
-from ft_supervisor.planner_core import build_planner_core
-from ft_supervisor.supervisor_core import build_supervisor_core
 
 MOMENTUM = ["detection.method=momentum"]
 BIG_ERROR = ["controller.model_error.inertia=0.1", "controller.model_error.com=0.05"]
@@ -52,25 +49,6 @@ def test_the_regressors_reproduce_the_observers_momentum_and_drift(name: str) ->
     np.testing.assert_allclose(b_reg @ theta, t.beta, rtol=1e-6, atol=1e-6)  # Mdot qd by a central difference
 
 
-def _run(scenario, steps: int):  # noqa: ANN001
-    """The direct runner's lockstep by hand; yields (step, sample, command of the step before)."""
-    sim, ctl = build_simulator_core(scenario), build_controller_core(scenario)
-    sup, plan = build_supervisor_core(scenario), build_planner_core(scenario)
-    mode_prev = sup.initial_mode()
-    sample = sim.sample()
-    desired = plan.desired(0, sample, mode_prev)
-    cmd_prev = np.zeros(sim.n)
-    for k in range(steps):
-        if k > 0:
-            sample = sim.sample()
-        cmd = ctl.compute(sample, desired, mode_prev)
-        mode = sup.update(sample, None, cmd_prev)
-        yield k, sample, cmd_prev, sup
-        desired_next = plan.desired(k + 1, sample, mode_prev)
-        sim.step(cmd, mode_prev)
-        mode_prev, desired, cmd_prev = mode, desired_next, cmd
-
-
 def test_the_residual_of_other_parameters_is_r_plus_phi_delta_and_the_fit_finds_the_plants() -> None:
     """On the five-bar's nominal motion with 5 % CoM / 10 % inertia model error: the residual that the
     plant's own parameters give equals the model's r + Phi (theta_plant - theta_c) (the recursion is
@@ -86,7 +64,7 @@ def test_the_residual_of_other_parameters_is_r_plus_phi_delta_and_the_fit_finds_
     delta = exact_fit.theta_c - fit.theta_c
     coords = (0, 1)
     raw, left = [], []
-    for k, sample, cmd_prev, _ in _run(s, 2500):
+    for k, sample, cmd_prev, _ in steps_by_hand(s, 2500):
         r_c = obs_c.update(sample.position, sample.velocity, cmd_prev, coords)
         r_t = obs_t.update(sample.position, sample.velocity, cmd_prev, coords)
         phi = fit.update(sample.position, sample.velocity, coords)
@@ -109,7 +87,7 @@ def test_a_partial_five_bar_failure_with_large_model_error_is_isolated_with_its_
                                            "faults=[{joint: leg1_phi1, time_s: 1.0, kind: partial, "
                                            "effectiveness: 0.5}]"])
     sup = None
-    for _, _, _, sup in _run(s, 1060):
+    for _, _, _, sup in steps_by_hand(s, 1060):
         if sup.detections:
             break
     assert sup is not None
@@ -126,7 +104,7 @@ def test_the_fit_leaves_the_alarm_alone() -> None:
         s = load_scenario("parallel_nominal", [*MOMENTUM, *BIG_ERROR, f"detection.parameter_fit={fit}",
                                                "sensors.velocity_noise_std_rad_s=0.001", "sensors.seed=4"])
         rows = []
-        for _, _, _, sup in _run(s, 1500):
+        for _, _, _, sup in steps_by_hand(s, 1500):
             det = sup.detector
             rows.append(np.concatenate([det.residual, det.bound, det.alarm.astype(float)]))
         runs[fit] = np.array(rows)
