@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 import pinocchio as pin
 
-from ft_robot_models.planar_kinematics import PlanarChain
+from ft_robot_models.planar_kinematics import PlanarChain, two_link_angles
 from ft_robot_models.robot_model import GRAVITY_M_S2, RobotDynamics
 from ft_robot_models.urdf import PlanarLink, planar_chain_urdf, slender_rod_mass
 
@@ -163,9 +163,7 @@ def leg_ik(base_x: float, l1: float, l2: float, x: float, y: float, elbow: int) 
             f"point ({x:.6g}, {y:.6g}) m is out of reach of the leg based at ({base_x:.6g}, 0) "
             f"(distance {math.hypot(dx, dy):.6g} m, reach {abs(l1 - l2):.6g}..{l1 + l2:.6g} m)"
         )
-    a2 = elbow * math.acos(min(1.0, max(-1.0, c2)))
-    a1 = math.atan2(dy, dx) - math.atan2(l2 * math.sin(a2), l1 + l2 * math.cos(a2))
-    return a1, a2
+    return two_link_angles(dx, dy, l1, l2, min(1.0, max(-1.0, c2)), elbow)
 
 
 def _wrap_near(angle: float, ref: float) -> float:

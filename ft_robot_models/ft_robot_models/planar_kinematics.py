@@ -48,6 +48,17 @@ def _tail_sums(v: Sequence[float]) -> list[float]:
     return list(accumulate(reversed(v)))[::-1]
 
 
+def two_link_angles(dx: float, dy: float, l0: float, l1: float, cos_elbow: float, elbow: int) -> tuple[float, float]:
+    """The two-link closed form: (angle of link 0 from +x, elbow angle) [rad] of links ``l0``, ``l1`` [m]
+    whose tip is at (dx, dy) [m] from the first joint, on the ``elbow`` (+1 or -1) branch.
+
+    ``cos_elbow`` is the elbow angle's cosine, already clamped to [-1, 1] by the caller (who also
+    decides what counts as out of reach). Shared by ``LockedChain.ik`` and the five-bar's legs.
+    """
+    g = elbow * math.acos(cos_elbow)
+    return math.atan2(dy, dx) - math.atan2(l1 * math.sin(g), l0 + l1 * math.cos(g)), g
+
+
 def inverse_3x3(m: np.ndarray) -> tuple[np.ndarray | None, float]:
     """(A^-1, ||A||_F ||A^-1||_F) of a 3x3 matrix from its cofactors (A^-1 = adj(A) / det A);
     (None, inf) if singular.
@@ -352,11 +363,9 @@ class LockedChain:
                 raise IKError(f"pose {pose} out of reach: wrist point is {r_min - r:.6g} m inside the inner "
                               f"reach {r_min:.6g} m (distance {r:.6g} m from the base offset)")
             cos_g = max(-1.0, min(1.0, cos_g))
-        gamma = math.acos(cos_g)
-        base_dir = math.atan2(d[1], d[0])
         best, best_dist = None, math.inf
-        for g in (gamma, -gamma):
-            beta0 = base_dir - math.atan2(l1 * math.sin(g), l0 + l1 * math.cos(g))
+        for elbow in (1, -1):
+            beta0, g = two_link_angles(float(d[0]), float(d[1]), l0, l1, cos_g, elbow)
             th0 = beta0 - alpha[0]
             th1 = beta0 + g - alpha[1]
             cand = np.array([th0, th1 - th0, theta2 - th1])
