@@ -68,11 +68,16 @@ class ControllerCore:
     def _plan_for(self, mode: SupervisorOutput) -> _ModePlan:
         """The mode's controlled set, failed joints, gains on the controlled set and distribution
         weights, rebuilt only when the mode's masks, weights or the gains object change."""
-        key = (mode.failed.tobytes(), mode.active.tobytes(), mode.weights.tobytes())
         plan = self._plan
+        if plan is not None and mode.failed is plan.arrays[0] and mode.active is plan.arrays[1] and (
+                mode.weights is plan.arrays[2]):  # the arrays the plan was made from (a mode's never change)
+            key = self._plan_key
+        else:
+            key = (mode.failed.tobytes(), mode.active.tobytes(), mode.weights.tobytes())
         if key != self._plan_key or plan.gains is not self.gains or plan.torque_limits is not self.torque_limits:
-            self._plan = _ModePlan(mode, self.gains, self.n, self.locks_failed_joints, self.torque_limits)
+            self._plan = _ModePlan(mode, self.gains, self.n, self.locks_failed_joints, self.torque_limits, self.dt_s)
             self._plan_key = key
+        self._plan.arrays = (mode.failed, mode.active, mode.weights)
         return self._plan
 
     def compute(self, sample: JointSample, desired: DesiredState, mode: SupervisorOutput) -> np.ndarray:
@@ -93,28 +98,28 @@ class ControllerCore:
                 self.integral[:] = 0.0
                 self.integral_resets.append(sample.step)
             self._signature = signature
-        idx, kv, kp, ki = plan.idx, plan.kv, plan.kp, plan.ki
+        idx, kv, kp, ki, dt = plan.idx, plan.kv, plan.kp, plan.ki, plan.dt
         if idx is None:  # every joint controlled: the same numbers without the gathers
             e = desired.position - q
             e_dot = desired.velocity - qd
-            self.integral += e * self.dt_s
+            self.integral += e * dt
             accel = desired.acceleration + kv * e_dot + kp * e + ki * self.integral
         else:
             e = desired.position[idx] - q[idx]
             e_dot = desired.velocity[idx] - qd[idx]
-            self.integral[idx] += e * self.dt_s
+            self.integral[idx] += e * dt
             accel = desired.acceleration[idx] + kv * e_dot + kp * e + ki * self.integral[idx]
         m_c, h_c = self.model.controlled_dynamics(q, qd, controlled, locked)
         if self.torque_limits is not None and self.locks_failed_joints:
             tau_c, scale = limited_computed_torque(m_c, accel, h_c, plan.limits)
             if scale < 1.0:
                 if idx is None:
-                    self.integral -= e * self.dt_s
+                    self.integral -= e * dt
                 else:
-                    self.integral[idx] -= e * self.dt_s
+                    self.integral[idx] -= e * dt
                 self.saturated_steps += 1
         else:
-            tau_c = m_c @ accel + h_c
+            tau_c = m_c.dot(accel) + h_c  # ndarray.dot: matmul's numbers at half its call cost
         # weights = each actuator's estimated effectiveness; partial failures compensated
         tau = self.model.distribute(tau_c, q, controlled, plan.distribution, **self._distribute_kw)
         if not plan.healthy_weights:
@@ -143,10 +148,12 @@ class ControllerCore:
 class _ModePlan:
     """What ``ControllerCore.compute`` derives from a mode's masks and weights and the gains: the
     failed joints, the controlled tuple, its indices (None when every joint is controlled), the gains
-    and torque limits on it, the distribution weights and whether every actuator is at full strength."""
+    and torque limits on it, the distribution weights and whether every actuator is at full strength;
+    ``dt`` the period [s] as a vector on the controlled set (an array times an array of equal entries is
+    the array times the scalar, element for element, at less cost)."""
 
     def __init__(self, mode: SupervisorOutput, gains: Gains, n: int, locks_failed_joints: bool,
-                 torque_limits: np.ndarray | None) -> None:
+                 torque_limits: np.ndarray | None, dt_s: float) -> None:
         self.failed = mode.failed.nonzero()[0]
         self.failed_list = self.failed.tolist()
         self.controlled = tuple(mode.active.nonzero()[0].tolist())
@@ -155,10 +162,12 @@ class _ModePlan:
         idx = np.array(self.controlled, dtype=int)
         self.idx = None if all_joints else idx
         self.kv, self.kp, self.ki = gains.kv[idx], gains.kp[idx], gains.ki[idx]
+        self.dt = np.full(idx.shape[0], float(dt_s))
         self.gains, self.torque_limits = gains, torque_limits
         self.limits = None if torque_limits is None else torque_limits[idx]
         self.distribution = distribution_weights(mode.weights.copy())
         self.healthy_weights = bool((mode.weights == 1.0).all())
+        self.arrays = (mode.failed, mode.active, mode.weights)  # the mode arrays last found to give this plan
 
 
 def build_controller_core(scenario: Scenario) -> ControllerCore:

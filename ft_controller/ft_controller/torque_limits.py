@@ -29,7 +29,7 @@ def limited_computed_torque(m_c: np.ndarray, accel: np.ndarray, h_c: np.ndarray,
                             limits: np.ndarray | None) -> tuple[np.ndarray, float]:
     """(tau_c, s): tau_c = M_c (s accel) + h_c within ``limits`` (see the module); s = 1 without limits
     or when the unscaled torque is within them."""
-    tau_a = m_c @ accel
+    tau_a = m_c.dot(accel)  # ndarray.dot: matmul's numbers at half its call cost
     tau = tau_a + h_c
     if limits is None or bool(np.all(np.abs(tau) <= limits)):
         return tau, 1.0

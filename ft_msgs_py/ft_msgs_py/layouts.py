@@ -99,6 +99,8 @@ class SupervisorOutput:
     ``failed``: actuators detected as failed; ``brake``: brake engaged; ``lock``: joints the simulator must
     hold locked from now on (forced if the brake has not stopped them); ``active``: the controlled
     (independent) joints; ``weights``: diagonal of the torque-distribution weight W (0 = no torque).
+    A mode's arrays are never changed once the supervisor has returned it: while nothing but the step
+    changes, the next mode shares them (``SupervisorCore.mode_unchanged``).
     """
 
     step: int

@@ -236,16 +236,16 @@ class PlanarChain:
         """``ee_derivatives`` of m states at once: float arrays of shape (m, n) in, (pose, vel, acc) of
         shape (m, 3) out, row i bit for bit ``ee_derivatives(q[i], qd[i], qdd[i], validate=False)``:
         the same operations in the same order (the link angles' cosines and sines by ``math``, the sums
-        over the links as the same numpy dot products of each row), unchecked."""
-        m = q.shape[0]
+        over the links as the same numpy dot products of each row: ``np.vecdot`` of two (m, n) arrays
+        is the dot product of each pair of rows, by the same kernel), unchecked."""
         lc, ls, phi = self._links_many(q)
         w = qd.cumsum(axis=1)
         al = qdd.cumsum(axis=1)
         w2 = w * w
         x, y = self._tips_many(lc, ls)
-        dots = np.array([(c @ v, s @ v, c @ v2, s @ v2, c @ a, s @ a)
-                         for c, s, v, v2, a in zip(lc, ls, w, w2, al, strict=True)]).reshape(m, 6)
-        c_w, s_w, c_w2, s_w2, c_a, s_a = dots.T
+        # np.vecdot of two rows is the numpy dot product of those rows (the same dot kernel, row by row)
+        c_w, s_w, c_w2, s_w2, c_a, s_a = (np.vecdot(a, b) for a, b in ((lc, w), (ls, w), (lc, w2), (ls, w2),
+                                                                         (lc, al), (ls, al)))
         pose = np.column_stack([x, y, phi[:, -1]])
         vel = np.column_stack([-s_w, c_w, w[:, -1]])
         acc = np.column_stack([-c_w2 - s_a, -s_w2 + c_a, al[:, -1]])

@@ -33,7 +33,6 @@ class RobotDynamics:
         self.n = model.nq
         self.tip_frame = tip_frame
         self._tip_id = model.getFrameId(tip_frame)
-        self._lower_mask = np.tri(self.n, k=-1, dtype=bool)
 
     @classmethod
     def from_urdf(
@@ -48,27 +47,27 @@ class RobotDynamics:
         return cls(model, names, tip_frame)
 
     # --- dynamics ---------------------------------------------------------------------------
+    # Pinocchio's Python functions return new arrays (by value, not views of ``data``), and its ``crba``
+    # fills the lower triangle from the upper one (``test_dynamics_two_link``): nothing to copy here.
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), symmetric (n, n)."""
-        m = pin.crba(self.model, self.data, q).copy()  # CRBA fills the upper triangle only
-        np.copyto(m, m.T, where=self._lower_mask)  # the lower from the upper (never written)
-        return m
+        return pin.crba(self.model, self.data, q)
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """C(q, qd) qd + G(q) [N m]."""
-        return pin.nonLinearEffects(self.model, self.data, q, qd).copy()
+        return pin.nonLinearEffects(self.model, self.data, q, qd)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G(q) [N m]."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        return pin.computeGeneralizedGravity(self.model, self.data, q)
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """tau = M qdd + C qd + G (RNEA) [N m]."""
-        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+        return pin.rnea(self.model, self.data, q, qd, qdd)
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qdd = M^-1 (tau - C qd - G) (ABA) [rad/s^2]."""
-        return pin.aba(self.model, self.data, q, qd, tau).copy()
+        return pin.aba(self.model, self.data, q, qd, tau)
 
     def kinetic_energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """Kinetic energy [J]."""

@@ -11,26 +11,41 @@ import numpy as np
 
 Accel = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
+_STEP_VECTORS: dict[tuple[int, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _step_vectors(n: int, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """h/2, h and h/6 [s] as read-only vectors of n entries, made once per (n, h): an array times an
+    array of equal entries is the array times the scalar, element for element, at less cost."""
+    key = (n, h)
+    out = _STEP_VECTORS.get(key)
+    if out is None:
+        out = tuple(np.full(n, c) for c in (0.5 * h, h, h / 6.0))
+        for a in out:
+            a.flags.writeable = False
+        _STEP_VECTORS[key] = out
+    return out
+
 
 def rk4_second_order(accel: Accel, q: np.ndarray, qd: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of length ``h`` [s] from (q, qd); returns new (q, qd) arrays.
 
     ``accel(q, qd)`` is called four times, in stage order, with the stage states
     (q, qd), (q + h/2 qd, qd + h/2 a1), (q + h/2 v2, qd + h/2 a2), (q + h v3, qd + h a3); it must
-    return a fresh array each call (it is kept until the step ends).
+    return a fresh array each call (it is kept until the step ends). The result is
+    q + h/6 (qd + 2 (v2 + v3) + v4), qd + h/6 (a1 + 2 (a2 + a3) + a4), in that order (2 x as x + x).
     """
-    h2 = 0.5 * h
+    c2, c1, c6 = _step_vectors(q.shape[0], h)
     a1 = accel(q, qd)
-    v2 = qd + h2 * a1
-    a2 = accel(q + h2 * qd, v2)
-    v3 = qd + h2 * a2
-    a3 = accel(q + h2 * v2, v3)
-    v4 = qd + h * a3
-    a4 = accel(q + h * v3, v4)
-    h6 = h / 6.0
-    q_new = q + h6 * (qd + 2.0 * (v2 + v3) + v4)
-    qd_new = qd + h6 * (a1 + 2.0 * (a2 + a3) + a4)
-    return q_new, qd_new
+    v2 = qd + c2 * a1
+    a2 = accel(q + c2 * qd, v2)
+    v3 = qd + c2 * a2
+    a3 = accel(q + c2 * v2, v3)
+    v4 = qd + c1 * a3
+    a4 = accel(q + c1 * v3, v4)
+    v = v2 + v3
+    a = a2 + a3
+    return q + c6 * (qd + (v + v) + v4), qd + c6 * (a1 + (a + a) + a4)
 
 
 RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0

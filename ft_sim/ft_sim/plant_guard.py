@@ -58,11 +58,11 @@ def check_new_state(q: np.ndarray | Sequence[float], qd: np.ndarray | Sequence[f
     ``index`` maps the entries of ``q``/``qd`` to joint indices (the free joints of a locked serial arm);
     None means all joints in order.
     """
-    if isinstance(qd, list):  # the five-bar's lists: finite sums first (max() is not NaN-safe)
-        if math.isfinite(sum(q) + sum(qd)) and max(map(abs, qd)) <= max_speed_rad_s:
-            return
-    elif qd @ qd <= max_speed_rad_s * max_speed_rad_s and math.isfinite(q @ q):  # NaN fails <=
-        return  # ||qd|| within the bound bounds every |qd_j| (one dot product a step: the fast path)
+    # the fast path on Python floats: finite sums first (max() is not NaN-safe), then the fastest joint
+    ql = q.tolist() if isinstance(q, np.ndarray) else list(q)
+    qdl = qd.tolist() if isinstance(qd, np.ndarray) else list(qd)
+    if math.isfinite(sum(ql) + sum(qdl)) and max(map(abs, qdl), default=0.0) <= max_speed_rad_s:
+        return
     speed = np.abs(np.asarray(qd, dtype=float))
     top = float(np.max(speed))
     qa = np.asarray(q, dtype=float)

@@ -78,6 +78,10 @@ class SupervisorCore:
         self._events: list[dict[str, Any]] = []
         self.detections: list[Detection] = []
         self._diag_key: tuple | None = None
+        self._diag_arrays: tuple = ()
+        #: whether the last ``update``'s mode is the one before it but for its step: then it shares that
+        #: mode's arrays (``failed`` ... ``weights``; a mode's arrays are never changed once it is returned)
+        self.mode_unchanged = False
 
     def initial_mode(self) -> SupervisorOutput:
         """The mode in force before the first update (step -1)."""
@@ -98,8 +102,15 @@ class SupervisorCore:
     def diagnostics_due(self, mode: SupervisorOutput, period_steps: int) -> bool:
         """Whether /diagnostics goes out at this mode's step: every ``period_steps`` and whenever the
         stage or an actuator's health changes."""
-        # health_from_mode is a function of these three masks: compare them, not the health vector
-        key = (int(mode.stage), mode.failed.tobytes(), mode.lock.tobytes(), (mode.weights < 1.0).tobytes())
+        # health_from_mode is a function of these three masks: compare them, not the health vector (the
+        # same array objects as at the last call: the same masks, ``mode_unchanged``)
+        arrays = (mode.failed, mode.lock, mode.weights)
+        old = self._diag_arrays
+        if old and arrays[0] is old[0] and arrays[1] is old[1] and arrays[2] is old[2]:
+            key = (int(mode.stage), *self._diag_key[1:])
+        else:
+            key = (int(mode.stage), mode.failed.tobytes(), mode.lock.tobytes(), (mode.weights < 1.0).tobytes())
+            self._diag_arrays = arrays
         due = key != self._diag_key or mode.step % period_steps == 0
         self._diag_key = key
         return due
@@ -115,15 +126,15 @@ class SupervisorCore:
         """The decision of step ``sample.step`` (``truth`` None for a detector that reads none)."""
         k = sample.step
         prev = self.mode
-        m = SupervisorOutput(
+        m = SupervisorOutput(  # prev's arrays, copied before anything may change them (_own_arrays)
             step=k,
             stage=prev.stage,
             strategy=prev.strategy,
-            failed=prev.failed.copy(),
-            brake=prev.brake.copy(),
-            lock=prev.lock.copy(),
-            active=prev.active.copy(),
-            weights=prev.weights.copy(),
+            failed=prev.failed,
+            brake=prev.brake,
+            lock=prev.lock,
+            active=prev.active,
+            weights=prev.weights,
             failure_count=prev.failure_count,
             failure_step=prev.failure_step,
             detected_step=prev.detected_step,
@@ -133,13 +144,18 @@ class SupervisorCore:
             path_time_offset_s=prev.path_time_offset_s,
             safe_stop=prev.safe_stop,
         )
+        unchanged = True
         if not m.safe_stop:
             detections = self.detector.update(sample, truth, tau_prev)
             detections += self.partial.escalations(m, tau_prev, k)
+            if detections or m.detected_step >= 0:  # the handlers below may change the mode
+                _own_arrays(m)
+                unchanged = False
             for det in detections:
                 self.detections.append(det)
                 self._on_detection(m, det, sample)
             self._advance_stage(m, k, sample)
+        self.mode_unchanged = unchanged
         observe = getattr(self.detector, "observe_mode", None)
         if observe is not None:
             observe(m)
@@ -278,6 +294,12 @@ class SupervisorCore:
         controlled = [int(i) for i in np.flatnonzero(m.active)]
         return check_path(self.kinematics, m.target_path_time_s, self.trajectory_end_s, controlled, locked,
                           sample.position, self.min_condition)
+
+
+def _own_arrays(m: SupervisorOutput) -> None:
+    """Give the mode its own copies of the arrays it shares with the mode before it."""
+    m.failed, m.brake, m.lock = m.failed.copy(), m.brake.copy(), m.lock.copy()
+    m.active, m.weights = m.active.copy(), m.weights.copy()
 
 
 def health_from_mode(mode: SupervisorOutput, truth_locked: np.ndarray | None = None) -> np.ndarray:

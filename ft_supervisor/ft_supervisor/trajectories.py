@@ -39,6 +39,19 @@ def s456(x: float) -> tuple[float, float, float]:
     return s, ds, d2s
 
 
+def s456_many(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``s456`` of each entry of the float array ``x`` (m,): element i bit for bit ``s456(x[i])``, the same
+    operations in the same order on arrays (``(1 - x) ** 2`` by Python's float power, element by element)."""
+    if not np.isfinite(x).all():
+        raise ValueError(f"s456: x must be finite, got {x[~np.isfinite(x)][0]}")
+    x = np.minimum(np.maximum(x, 0.0), 1.0)
+    x2 = x * x
+    s = x2 * x2 * (15.0 - 24.0 * x + 10.0 * x2)
+    ds = 60.0 * x2 * x * np.array([(1.0 - v) ** 2 for v in x.tolist()])
+    d2s = 60.0 * x2 * (3.0 - 8.0 * x + 5.0 * x2)
+    return s, ds, d2s
+
+
 def _vector(name: str, value: ArrayLike) -> np.ndarray:
     arr = np.array(value, dtype=float, ndmin=1)
     if arr.ndim != 1:
@@ -94,8 +107,8 @@ class Poly456Trajectory:
 
     def evaluate_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at the finite times ``t`` [s] (shape (m,)), each of shape (m, n): row i is
-        ``evaluate(t[i])`` bit for bit (``s456`` of each time on floats, the rest the same operations
-        in the same order on arrays)."""
+        ``evaluate(t[i])`` bit for bit (``s456_many``, the rest the same operations in the same order
+        on arrays)."""
         t = np.asarray(t, dtype=float)
         m, n = t.shape[0], self.q_start.shape[0]
         q = np.empty((m, n))
@@ -107,7 +120,7 @@ class Poly456Trajectory:
         inside = ~(before | after)
         if inside.any():
             x = (t[inside] - self.t0_s) / self.duration_s
-            s, ds, d2s = (np.array(c) for c in zip(*map(s456, x.tolist()), strict=True))
+            s, ds, d2s = s456_many(x)
             inv_t = 1.0 / self.duration_s
             d = self._delta
             q[inside] = self.q_start + s[:, None] * d

@@ -65,3 +65,21 @@ def test_zero_pose_values() -> None:
     assert np.all(cqd_ref == 0.0)
     assert g_ref[1] == pytest.approx(M2 * LC2 * G)
     assert _close(dyn.bias(q, qd), g_ref)
+
+
+def test_results_are_new_arrays_and_the_mass_matrix_symmetric() -> None:
+    """What ``RobotDynamics`` relies on to skip copies: every result is a new array (a later call does
+    not change it) and ``crba``'s lower triangle is its upper one, bit for bit."""
+    dyn = _dyn()
+    rng = np.random.default_rng(11)
+    q, qd, v = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
+    calls = [lambda x: dyn.mass_matrix(x), lambda x: dyn.bias(x, qd), lambda x: dyn.gravity(x),
+             lambda x: dyn.inverse_dynamics(x, qd, v), lambda x: dyn.forward_dynamics(x, qd, v)]
+    for call in calls:
+        first = call(q)
+        kept = first.copy()
+        call(q + 0.7)
+        assert first.tobytes() == kept.tobytes()
+    for _ in range(50):
+        m = dyn.mass_matrix(rng.uniform(-7, 7, 2))
+        assert m.tobytes() == m.T.copy().tobytes()

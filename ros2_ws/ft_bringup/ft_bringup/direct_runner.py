@@ -131,7 +131,12 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
                 out_p[k] = sim.true_position()
                 ee = None if step_writer is None or step_writer.uses_rows(k) else sim.ee_pose()
             out_q[k], out_e[k], out_c[k] = sample.position, sample.effort, cmd
-            out_v[k], out_m[k], out_h[k] = sample.velocity, mode.to_list(), truth.health
+            out_v[k], out_h[k] = sample.velocity, truth.health
+            if k > 0 and sup.mode_unchanged:  # the row before with this step
+                out_m[k] = out_m[k - 1]
+                out_m[k, 0] = k
+            else:
+                out_m[k] = mode.to_list()
             if k < steps:
                 out_d[k + 1] = desired_next.to_list()
             events = sim.pop_events() + sup.pop_events()
