@@ -60,7 +60,7 @@ class SimulatorCore:
         return JointSample(self.step_index, self.time_s, q, qd, effort.copy())
 
     def truth(self) -> FaultTruth:
-        return FaultTruth(self.step_index, self.plant.health().astype(int))
+        return FaultTruth(self.step_index, self.plant.health().astype(int, copy=False))  # health(): a new array
 
     def ee_pose(self) -> np.ndarray:
         """True end-effector pose (x, y, phi) in the world frame."""
@@ -81,6 +81,8 @@ class SimulatorCore:
         return self.plant.tip_poses(positions)
 
     def pop_events(self) -> list[dict[str, Any]]:
+        if not self._events and len(self.plant.events) == self._plant_events_seen:
+            return []  # nothing new (most steps)
         new = self.plant.events[self._plant_events_seen:]
         self._plant_events_seen = len(self.plant.events)
         for step, what, joint in new:

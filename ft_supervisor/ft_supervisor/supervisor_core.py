@@ -163,6 +163,11 @@ class SupervisorCore:
         self.mode = m
         return m
 
+    @property
+    def has_residual(self) -> bool:
+        """Whether the detector has a residual (``residual_row`` is not None)."""
+        return hasattr(self.detector, "residual")
+
     def residual_row(self) -> np.ndarray | None:
         """``/ft/residuals`` of the last step (``ft_msgs_py.residuals``), or None for a detector
         without a residual."""

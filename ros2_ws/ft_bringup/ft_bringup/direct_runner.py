@@ -118,12 +118,17 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             step_writer.write_initial_desired(desired)
         cmd_prev = np.zeros(n)
         report_every = max(1, steps // 10)
+        needs_truth = sup.needs_truth
+        # what the log needs at a step (the arm's markers only every ``period_steps``; residuals only from a
+        # detector that has them)
+        marker_period = view.period_steps if view is not None else 0
+        residuals = step_writer is not None and sup.has_residual
         for k in range(steps + 1):
             if k > 0:  # step 0's sample is the one the planner's desired 0 came from (one sensor draw a step)
                 sample = sim.sample()
             truth = sim.truth()
             cmd = ctl.compute(sample, desired, mode_prev)
-            mode = sup.update(sample, truth if sup.needs_truth else None, cmd_prev)
+            mode = sup.update(sample, truth if needs_truth else None, cmd_prev)
             desired_next = plan.desired(k + 1, sample, mode_prev)
             if not batch_ee:
                 out_x[k] = ee = sim.ee_pose()
@@ -148,12 +153,11 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
                     diag = convert.diagnostics_msg(k * step_writer.dt_ns, names, health_from_mode(mode),
                                                    mode.stage, values=sup.diagnostics_values(mode, sample))
                 step_writer.write_step(sample, truth, ee, cmd, mode, desired_next, events, diag)
-                markers = step_markers(view, sample, truth, mode_prev, desired if k > 0 else None)
-                if markers is not None:
-                    step_writer.write_markers(k, markers)
-                residual = sup.residual_row()
-                if residual is not None:
-                    step_writer.write_residuals(residual)
+                if k % marker_period == 0:
+                    step_writer.write_markers(k, step_markers(view, sample, truth, mode_prev,
+                                                              desired if k > 0 else None))
+                if residuals:
+                    step_writer.write_residuals(sup.residual_row())
             if k == steps:
                 break
             sim.step(cmd, mode_prev)

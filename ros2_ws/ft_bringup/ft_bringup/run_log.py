@@ -182,6 +182,7 @@ class StepWriter:
         self.wire = WireEncoder(joint_names, dt_s)
         self.block: StepBlock | None = None
         self.rows = rows
+        self._rows_end = -1 if rows is None else rows.desired.shape[0] - 1  # the rows hold the steps before
         self._pending: list[int] = []  # block steps not yet written, in order
         self._after: dict[int, list[tuple[str, bytes, int]]] = {}  # messages written after a pending step
 
@@ -241,8 +242,7 @@ class StepWriter:
         """Whether ``write_step`` of ``step`` (the next one) takes its per-step values from the rows, to
         be written at the next ``flush``, instead of from its arguments (the first step, every
         ``CHECK_EVERY_STEPS``-th and the last encode their arguments)."""
-        return (self.block is not None and step % CHECK_EVERY_STEPS != 0 and self.rows is not None
-                and step + 1 < self.rows.desired.shape[0])
+        return step % CHECK_EVERY_STEPS != 0 and step < self._rows_end and self.block is not None
 
     def flush(self) -> None:
         """Write the waiting block steps (from the rows) and the messages after each, in order."""
