@@ -356,3 +356,31 @@ def test_another_mcap_version_writes_the_same_records_through_the_librarys_write
             assert fast.messages.get(channel) == library.messages.get(channel), fast.topics[channel]
     for channel in varying:
         assert len(fast.messages[channel]) == len(library.messages[channel]) > 2, fast.topics[channel]
+
+
+@pytest.mark.parametrize("chunk_size", [512, 256 * 1024])
+def test_another_zstd_level_writes_the_same_chunks_compressed_otherwise(chunk_size: int) -> None:
+    """``zstd_level`` (the run log's 1) changes only how each chunk's data is compressed: the same chunks,
+    uncompressed, with the same times and CRCs, and the same messages read back."""
+    import zstandard
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    level1 = _write_file(lambda out, **kw: FastMessageWriter(out, zstd_level=1, **kw), np.random.default_rng(3),
+                         chunk_size, CompressionType.ZSTD)
+    library = _write_file(Writer, np.random.default_rng(3), chunk_size, CompressionType.ZSTD)
+    assert level1 != library
+
+    def chunks(data: bytes) -> list[tuple]:
+        recs = StreamReader(io.BytesIO(data), emit_chunks=True).records
+        return [(c.message_start_time, c.message_end_time, c.uncompressed_crc, c.uncompressed_size,
+                 zstandard.decompress(c.data, max_output_size=c.uncompressed_size))
+                for c in recs if isinstance(c, Chunk)]
+
+    def messages(data: bytes) -> list[tuple]:
+        reader = make_reader(io.BytesIO(data))
+        return [(ch.topic, m.log_time, m.publish_time, m.sequence, m.data) for _, ch, m in reader.iter_messages()]
+
+    assert chunks(level1) == chunks(library) and len(chunks(library)) > 1
+    assert messages(level1) == messages(library)

@@ -17,13 +17,15 @@ slower), never a refusal.
 from __future__ import annotations
 
 import struct
+import zlib
 from collections.abc import Sequence
 from itertools import chain
 
 import mcap
+import zstandard
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import Writer
+from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.writer import CompressionType, IndexType, Writer
 
 #: The mcap versions whose Writer internals this subclass mirrors.
 SUPPORTED_MCAP_VERSIONS = ("1.6.0",)
@@ -62,14 +64,54 @@ class BulkMessageIndex(MessageIndex):
         stream.finish_record()
 
 
-class FastMessageWriter(Writer):
-    """An mcap Writer; with chunking on, ``add_message`` takes the fast path (identical output)."""
+#: The zstd level of the library's chunks (``zstandard.compress``'s default).
+LIBRARY_ZSTD_LEVEL = 3
 
-    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 -- as mcap.writer.Writer
+
+class FastMessageWriter(Writer):
+    """An mcap Writer; with chunking on, ``add_message`` takes the fast path (identical output).
+    ``zstd_level``: the level of zstd chunks (the library's 3 by default: the library's bytes)."""
+
+    def __init__(self, *args, zstd_level: int = LIBRARY_ZSTD_LEVEL, **kwargs) -> None:  # noqa: ANN002, ANN003
         if mcap.__version__ not in SUPPORTED_MCAP_VERSIONS:
             raise RuntimeError(f"FastMessageWriter mirrors mcap {', '.join(SUPPORTED_MCAP_VERSIONS)}, "
                                f"not {mcap.__version__}: use mcap.writer.Writer")
         super().__init__(*args, **kwargs)
+        self._zstd = None if zstd_level == LIBRARY_ZSTD_LEVEL else zstandard.ZstdCompressor(level=zstd_level)
+
+    def _Writer__finalize_chunk(self) -> None:  # noqa: N802 -- overrides mcap's private Writer.__finalize_chunk
+        """``Writer.__finalize_chunk`` (mcap 1.6.0) with zstd at ``zstd_level``: the same records."""
+        builder = self._Writer__chunk_builder
+        if self._zstd is None or self._Writer__compression != CompressionType.ZSTD:
+            Writer._Writer__finalize_chunk(self)
+            return
+        if not builder or builder.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        data = builder.end()
+        compressed = self._zstd.compress(data)
+        chunk = Chunk(compression="zstd", data=compressed, message_start_time=builder.message_start_time,
+                      message_end_time=builder.message_end_time,
+                      uncompressed_crc=zlib.crc32(data) if self._Writer__enable_crcs else 0,
+                      uncompressed_size=len(data))
+        flush, records, stream = self._Writer__flush, self._Writer__record_builder, self._Writer__stream
+        flush()
+        chunk_start_offset = stream.tell()
+        chunk.write(records)
+        chunk_index = ChunkIndex(message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
+                                 chunk_start_offset=chunk_start_offset, chunk_length=records.count,
+                                 message_index_offsets={}, message_index_length=0, compression="zstd",
+                                 compressed_size=len(compressed), uncompressed_size=chunk.uncompressed_size)
+        flush()
+        message_index_start_offset = stream.tell()
+        if self._Writer__index_types & IndexType.MESSAGE:
+            for channel_id, index in builder.message_indices.items():
+                chunk_index.message_index_offsets[channel_id] = message_index_start_offset + records.count
+                index.write(records)
+        chunk_index.message_index_length = records.count
+        flush()
+        self._Writer__chunk_indices.append(chunk_index)
+        builder.reset()
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
@@ -163,6 +205,14 @@ class LibraryBlockWriter(Writer):
             raise ValueError(f"add_message_blocks: {len(blocks)} bytes for {len(log_times)} blocks of {size}")
         for i, log_time in enumerate(log_times):
             self.add_message_block(blocks[i * size:(i + 1) * size], log_time, records)
+
+
+def block_writer(stream: object, chunk_size: int, compression: CompressionType, zstd_level: int) -> Writer:
+    """A writer of ``block_writer_class``; ``zstd_level`` where it is ``FastMessageWriter`` (the library's
+    writer compresses at its own level)."""
+    cls = block_writer_class()
+    extra = {"zstd_level": zstd_level} if cls is FastMessageWriter else {}
+    return cls(stream, chunk_size=chunk_size, compression=compression, **extra)
 
 
 def block_writer_class() -> type[Writer]:

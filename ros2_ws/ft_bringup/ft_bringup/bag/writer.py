@@ -38,7 +38,7 @@ from mcap.writer import CompressionType
 from ft_msgs_py.cdr import serialize
 
 from . import msgdefs, qos_yaml
-from .fast_mcap import block_writer_class, message_head
+from .fast_mcap import block_writer, message_head
 
 SYNC_CHECK_EVERY = 32
 ROS_DISTRO = 'jazzy'
@@ -47,6 +47,8 @@ EXTRA_METADATA_NAME = 'ft_bringup'
 #: Chunk compressions (``BagWriter(compression=...)``) and the default (docs/DECISIONS.md).
 COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
 DEFAULT_COMPRESSION = 'zstd'
+#: zstd level of the chunks (docs/DECISIONS.md, "Log compression"): 1, a third cheaper than the library's 3
+ZSTD_LEVEL = 1
 
 
 @dataclass
@@ -112,7 +114,7 @@ class BagWriter:
         self._sync_period_s = float(sync_period_s)
         self.compression = compression
         self._fh = open(self.path, 'wb')  # closed in close()
-        self._writer = block_writer_class()(self._fh, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
+        self._writer = block_writer(self._fh, chunk_size, COMPRESSIONS[compression], ZSTD_LEVEL)
         self._writer.start(profile='ros2', library=f'ft_bringup.bag (python mcap {mcap.__version__})')
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
