@@ -41,6 +41,8 @@ from ft_robot_models.manipulator import Manipulator
 from ft_robot_models.robots import build_manipulator
 from ft_scenario.model import Scenario
 
+_REPOSITION = Stage.REPOSITION
+
 
 class ControllerCore:
     """One controller: call ``compute`` once per step with sample k, desired k and mode k-1."""
@@ -87,11 +89,11 @@ class ControllerCore:
             return np.zeros(self.n)
         if mode.detected_step >= 0 and desired.step <= mode.detected_step + 1:
             desired = replace(desired, position=q.copy(), velocity=qd.copy(), acceleration=np.zeros(self.n))
-        if mode.stage == Stage.REPOSITION and self.locks_failed_joints:
+        if mode.stage == _REPOSITION and self.locks_failed_joints:
             return self._steer(sample, desired, mode)
         plan = self._plan_for(mode)
         failed, controlled = plan.failed, plan.controlled
-        locked = {j: float(q[j]) for j in plan.failed_list} if self.locks_failed_joints else {}
+        locked = {j: float(q[j]) for j in plan.failed_list} if self.locks_failed_joints and plan.failed_list else {}
         signature = (controlled, plan.locked_joints, int(mode.stage))
         if signature != self._signature:
             if self.reset_integral_on_switch and self._signature is not None:

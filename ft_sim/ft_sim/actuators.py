@@ -117,6 +117,10 @@ class ActuatorBank:
         tau = np.asarray(tau_cmd, dtype=float)
         if tau.shape != (self.n,):
             raise ValueError(f"tau_cmd must have shape ({self.n},), got {tau.shape}")
+        return self.deliver_checked(tau, step)
+
+    def deliver_checked(self, tau: np.ndarray, step: int) -> np.ndarray:
+        """``deliver`` of a float array of shape (n,) its caller has checked (the plants)."""
         eff, lim, _, passthrough = self._state(step)
         if passthrough:
             return tau.copy()

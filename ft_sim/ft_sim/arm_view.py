@@ -89,7 +89,12 @@ class ArmGeometry:
 
     def chain_joints(self, c: int) -> tuple[int, ...]:
         """The joint indices of chain ``c``, base first."""
-        return tuple(j for j, (cc, _) in enumerate(self.joint_chain) if cc == c)
+        return self._chain_joints[c]
+
+    @cached_property
+    def _chain_joints(self) -> tuple[tuple[int, ...], ...]:
+        return tuple(tuple(j for j, (cc, _) in enumerate(self.joint_chain) if cc == c)
+                     for c in range(len(self.chain_bases)))
 
     @cached_property
     def chains(self) -> tuple[PlanarChain, ...]:
@@ -100,8 +105,9 @@ class ArmGeometry:
     def chain_points(self, q: Sequence[float]) -> list[np.ndarray]:
         """Per chain its points (base, joints..., tip) [m], (len + 1, 2) each, for joint angles q [rad]
         (non-finite angles give non-finite points)."""
-        return [chain.joint_positions([float(q[j]) for j in self.chain_joints(c)], validate=False)
-                for c, chain in enumerate(self.chains)]
+        ql = [float(v) for v in q]
+        return [chain.joint_positions([ql[j] for j in joints], validate=False)
+                for joints, chain in zip(self._chain_joints, self.chains, strict=True)]
 
     def joint_points(self, chains: Sequence[np.ndarray]) -> np.ndarray:
         """(n, 2): where each joint sits [m]."""
@@ -146,6 +152,7 @@ class ArmViewCore:
         xs = [b[0] for b in self.geometry.chain_bases]
         self._text_xy = (0.5 * (min(xs) + max(xs)), 1.15 * reach)
         self._bases = np.array(self.geometry.chain_bases)
+        self._reach = reach
 
     def due(self, step: int) -> bool:
         """Whether ``step`` carries a frame."""
@@ -157,20 +164,20 @@ class ArmViewCore:
         plant applies over the step, the supervisor's stage and the planner's end-effector reference
         [m] for this step (None or non-finite: no reference point). Appends to the trails."""
         geo = self.geometry
-        q = np.asarray(position, dtype=float)
+        q = np.asarray(position, dtype=float).tolist()
         chains = geo.chain_points(q)
-        segments = np.array([(pts[i], pts[i + 1]) for pts in chains for i in range(len(pts) - 1)])
+        segments = np.concatenate([np.stack((pts[:-1], pts[1:]), axis=1) for pts in chains])
         tip = geo.tip(chains)
         if math.isfinite(tip[0]) and math.isfinite(tip[1]):
             self._trail.append(tip[0], tip[1])
         if reference_xy is not None and math.isfinite(reference_xy[0]) and math.isfinite(reference_xy[1]):
             self._reference.append(reference_xy[0], reference_xy[1])
-        health_t = tuple(int(h) for h in health)
-        brake_t = tuple(bool(b) for b in brake)
+        health_t = tuple(map(int, health.tolist() if isinstance(health, np.ndarray) else health))
+        brake_t = tuple(map(bool, brake.tolist() if isinstance(brake, np.ndarray) else brake))
         return ArmFrame(step, step * self.dt_s, segments, geo.joint_points(chains), health_t, brake_t,
                         self._bases, self._trail.points(), self._reference.points(), int(stage),
                         frame_text(step * self.dt_s, int(stage), geo.joint_names, health_t, brake_t),
-                        self._text_xy, geo.reach_m)
+                        self._text_xy, self._reach)
 
 
 

@@ -215,7 +215,7 @@ class FiveBarPlant:
         k = self.step_index
         for j in self._onsets.get(k, ()):
             self.events.append((k, "fault_onset", j))
-        applied = self.actuators.deliver(tau, k)
+        applied = self.actuators.deliver_checked(tau, k)
         self.applied_torque = applied
         tau_l = applied.tolist()
         visc = self.viscous_friction.tolist()

@@ -186,9 +186,10 @@ class SerialPlant:
         if bcmd.shape != (n,):
             raise ValueError(f"brake_cmd must have shape ({n},), got {bcmd.shape}")
         k = self.step_index
-        for j in self._onsets.get(k, ()):
-            self.events.append((k, "fault_onset", j))
-        applied = self.actuators.deliver(tau, k)
+        if k in self._onsets:
+            for j in self._onsets[k]:
+                self.events.append((k, "fault_onset", j))
+        applied = self.actuators.deliver_checked(tau, k)
         any_brake = False
         if any(bcmd.tolist()):
             braked = bcmd & (self.actuators.health(k) != _HEALTHY) & ~self.locked
