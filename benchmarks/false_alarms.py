@@ -59,8 +59,7 @@ def run_one(name: str, error: str, seed: int, duration_s: float | None = None,
     for _ in range(loop.sim.num_steps + 1):
         loop.step()
         if obs.bound.size and obs.terms is not None:
-            ratio = max(float(np.max(np.abs(obs.r_alarm) / obs.bound)),
-                        float(np.max(np.abs(obs.r_white) / obs.bound_white)))
+            ratio = obs.alarm_ratio()
             worst = max(worst, ratio)
     alarms = sum(1 for e in loop.sup.pop_events() if e["event"] == "RESIDUAL_ALARM")
     return RunResult(name, error, seed, len(loop.sup.detections), alarms, worst, time.perf_counter() - t0)

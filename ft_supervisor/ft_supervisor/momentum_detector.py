@@ -37,9 +37,10 @@ from ft_msgs_py.layouts import SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_scenario.model import Scenario
 from ft_supervisor.detection import Detection
-from ft_supervisor.isolation import SignatureWindow, isolate
+from ft_supervisor.isolation import MIN_EFFECTIVENESS_FIT, Candidate, SignatureWindow, isolate
 from ft_supervisor.momentum_observer import MomentumObserver, uncertainty_factors
 from ft_supervisor.parameter_error import ParameterErrorFit
+from ft_supervisor.ramp_test import REFERENCE_STEPS, SignatureFits
 
 REFINE_FACTOR = 3  # the degraded-stage refinement window, in effectiveness windows (0.09 s by default)
 REFINE_MIN_CHANGE = 0.005  # a refined effectiveness closer than this (relative) to the known one is not reported
@@ -89,6 +90,8 @@ class MomentumDetector:
         self.bound = np.zeros(n)
         self.alarm = np.zeros(n, dtype=bool)
         self.coordinates = np.zeros(n, dtype=bool)
+        self._monitored = np.zeros(0, dtype=bool)
+        self._ramp_step, self._ramp = -1, None  # the ramp windows' fits of a step (``_ramp_fits``)
         self.step = -1
 
     # --- the supervisor's view --------------------------------------------------------------
@@ -127,6 +130,7 @@ class MomentumDetector:
         b = self.obs.bound
         monitored = ~self.obs.locked if serial else np.ones(len(coords), dtype=bool)
         over = self.obs.over() & monitored
+        self._monitored = monitored
         self._publishable(coords, self.obs.r_alarm, b, over)
         r = np.where(monitored, r, 0.0)  # a failed (locked) joint's row holds its brake and lock torques
         phi = self._phi_update(sample, coords, held, monitored)
@@ -245,12 +249,19 @@ class MomentumDetector:
             se = self._standard_error(c.joint)
             full_now = c.effectiveness + 2.0 * se < self.full_below
             settled = age >= self.window_steps
+            onset = w.onset_step
+            if not (full_now or settled) and self.effectiveness[c.joint] == 1.0:
+                ramp = self._ramp_estimate(k, c.joint)  # the same actuator on the ramp windows
+                if ramp is not None and MIN_EFFECTIVENESS_FIT <= ramp[0] and ramp[0] + 2.0 * ramp[1] < self.full_below:
+                    full_now, onset, se = True, ramp[2], ramp[1]
+                    c = Candidate(c.joint, ramp[0], c.unexplained)
+            if settled and not full_now:
+                c, onset = self._at_ramp_onset(k, c, onset)
             if full_now or settled:
                 known_eff = self.effectiveness[c.joint]
                 absolute = c.effectiveness * (known_eff if 0.0 < known_eff < 1.0 else 1.0)
                 kind = "full" if absolute < self.full_below else "partial"
                 eff = float(np.clip(absolute, 0.0, 1.0)) if kind == "partial" else 0.0
-                onset = w.onset_step
                 self._window = None
                 return self._detected(k, c.joint, kind, eff, se, onset)
             return None
@@ -270,6 +281,49 @@ class MomentumDetector:
                     f"{best.effectiveness:.3g})" if best is not None else ""))
             return Detection(-1, "unisolated", self._opened, k, 0.0, reason)
         return None
+
+    def _ramp_fits(self, k: int) -> tuple[SignatureFits, int] | None:
+        """The candidates' fits on the ramp windows (``RampOnsetTest.signature_fits``: the mismatch and
+        its position integral, so the sensors' noise averages out) and their onset step: over the same
+        samples (from the lookback's first reference on) for every onset the lookback tries, the one
+        whose best candidate explains the most. None without the ramp test (computed once a step)."""
+        seq = self.obs.sequential
+        if seq is None or self.obs.terms is None:
+            return None
+        if self._ramp_step == k:
+            return self._ramp
+        candidates = [j for j in range(self.n) if not self.failed[j]]
+        t = self.obs.terms
+        metric_inv = np.linalg.inv(self.obs.metric_mass(t.mass))
+        length = k - (self._opened - LOOKBACK_STEPS) + REFERENCE_STEPS
+        best, onset = None, -1
+        for first in range(self._opened - LOOKBACK_STEPS, self._opened + 1):  # the first faulty sample
+            f = seq.signature_fits(length, k - first + 1, candidates, metric_inv, t.noise_map, self._monitored)
+            if f is not None and (best is None or f.best_explained() > best.best_explained()):
+                best, onset = f, first
+        self._ramp_step, self._ramp = k, (None if best is None else (best, onset))
+        return self._ramp
+
+    def _ramp_estimate(self, k: int, joint: int) -> tuple[float, float, int] | None:
+        """(effectiveness, standard error, onset step) of ``joint`` on the ramp windows, or None."""
+        got = self._ramp_fits(k)
+        if got is None:
+            return None
+        fits, onset = got
+        return {j: e for j, e, _ in fits.fits()}[joint], fits.standard_error(joint), onset
+
+    def _at_ramp_onset(self, k: int, c: Candidate, onset: int) -> tuple[Candidate, int]:
+        """With the ramp test: the candidate's fit on the window on r whose onset is the ramp windows'
+        (their onsets are compared on the same samples; the lookback's windows on r are not, and the
+        longer ones win with noise, a reference before the true onset biasing the estimate towards 1)."""
+        got = self._ramp_fits(k)
+        if got is None:
+            return c, onset
+        for w in self._windows:
+            if w.onset_step == got[1]:
+                fit = {f.joint: f for f in w.fits()}[c.joint]
+                return Candidate(c.joint, fit.effectiveness, fit.unexplained), got[1]
+        return c, onset
 
     def _ambiguity_margin(self, w: SignatureWindow) -> float:
         """How much more of the residual's energy than the best candidate another may leave unexplained
@@ -313,8 +367,17 @@ def build_momentum_detector(scenario: Scenario) -> MomentumDetector:
     else:
         model = FiveBarMomentumModel(ctl_model)
     factors = uncertainty_factors(det.model_uncertainty)
+    sequential = None
+    if det.ramp_test == "always" or (det.ramp_test == "auto" and scenario.sensors.velocity_noise_std_rad_s > 0.0):
+        from ft_supervisor.ramp_test import RampOnsetTest  # noqa: PLC0415
+
+        sen = scenario.sensors
+        sigma_q = float(np.hypot(sen.position_noise_std_rad, sen.position_quantum_rad / np.sqrt(12.0)))
+        sequential = RampOnsetTest(dt, det.noise_sigmas, det.threshold_floor_nm, sen.velocity_noise_std_rad_s,
+                                   sigma_q)
     observer = MomentumObserver(model, det.observer_gain_per_s, dt, scenario.sensors.velocity_noise_std_rad_s,
-                                det.noise_sigmas, det.threshold_floor_nm, factors, det.alarm_filter_per_s)
+                                det.noise_sigmas, det.threshold_floor_nm, factors, det.alarm_filter_per_s,
+                                sequential)
     fit = None
     if det.parameter_fit == "always" or (det.parameter_fit == "auto" and robot.kind == "fivebar"):
         from ft_supervisor.parameter_error import build_parameter_fit  # noqa: PLC0415

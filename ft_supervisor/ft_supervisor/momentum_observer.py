@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from ft_scenario.model import ModelUncertainty
+from ft_supervisor.ramp_test import RampOnsetTest
 
 _MDOT_EPS = 1e-6  # finite-difference step of the directional derivative dM_c/dq . qd [s]
 
@@ -164,8 +165,9 @@ class MomentumObserver:
 
     def __init__(self, model, gain_per_s: float, dt_s: float, velocity_noise_std: float,  # noqa: ANN001
                  noise_sigmas: float, floor_nm: float, factors: Sequence[float],
-                 alarm_filter_per_s: float = 0.0) -> None:
+                 alarm_filter_per_s: float = 0.0, sequential: RampOnsetTest | None = None) -> None:
         self.model = model
+        self.sequential = sequential  # the windowed slope test on the unfiltered mismatch (ramp_test)
         self.k = float(gain_per_s)
         self.dt = float(dt_s)
         self.sigma_v = float(velocity_noise_std)
@@ -183,6 +185,13 @@ class MomentumObserver:
         self.terms: MomentumTerms | None = None
         self._p0 = np.zeros(0)
         self._integral = np.zeros(0)
+        self._drive = np.zeros(0)  # sum (S^T tau_exp + beta) dt: the mismatch's integral, without r
+        self.mismatch = np.zeros(0)  # e = p - p_0 - that sum [N m s] (r = K (e - sum r dt))
+        self.mismatch_integral = np.zeros(0)  # Psi: e's integral with int p dt from the positions [N m s^2]
+        self._pi = np.zeros(0)  # int p dt = sum (M_c,n + M_c,n+1) (x_n+1 - x_n) / 2 [N m s^2]
+        self._drive2 = np.zeros(0)  # the drive's double integral (trapezoid of _drive) [N m s^2]
+        self._x = np.zeros(0)  # the measured joint positions at the last sample [rad]
+        self._steps = 0  # samples since the restart
         self._env_alarm = np.zeros(0)
         self.r_white = np.zeros(0)  # M_c^-1 r_alarm [1/s^2 x kg m^2 / (kg m^2)] = generalized acceleration
         self.locked: np.ndarray | None = None  # coordinates held by a brake (set by the detector)
@@ -204,17 +213,40 @@ class MomentumObserver:
             self.coords = coords
             self._p0 = t.p.copy()
             self._integral = np.zeros_like(t.p)
+            self._drive = np.zeros_like(t.p)
+            self.mismatch = np.zeros_like(t.p)
+            self.mismatch_integral = np.zeros_like(t.p)
+            self._pi = np.zeros_like(t.p)
+            self._drive2 = np.zeros_like(t.p)
+            self._steps = 0
+            instant = np.zeros_like(t.p)
+            columns = None
+            if self.sequential is not None:
+                self.sequential.restart(t.p.shape[0], t.s_t.shape[1])
             self.r = np.zeros_like(t.p)
             self.r_alarm = np.zeros_like(t.p)
             self.envelope = np.zeros_like(t.p)
             self._env_alarm = np.zeros_like(t.p)
         else:
             prev = self.terms
-            drive = prev.s_t @ tau_exp_prev + 0.5 * (prev.beta + t.beta) + self.r
-            self._integral += drive * self.dt
+            drive = prev.s_t @ tau_exp_prev + 0.5 * (prev.beta + t.beta)
+            self._integral += (drive + self.r) * self.dt
+            drive_before = self._drive.copy()
+            self._drive += drive * self.dt
+            self.mismatch = t.p - self._p0 - self._drive
+            if self.sequential is not None:
+                dq = np.asarray(q, dtype=float) - self._x
+                # the coordinates' increment: the five-bar's from all four encoders, as xd is
+                dx = dq[list(coords)] if t.noise_map is None else 0.5 * (prev.noise_map + t.noise_map) @ dq
+                self._pi += 0.5 * (prev.mass + t.mass) @ dx
+                self._drive2 += 0.5 * (drive_before + self._drive) * self.dt
+                self._steps += 1
+                self.mismatch_integral = self._pi - self._p0 * (self._steps * self.dt) - self._drive2
             self.r = self.k * (t.p - self._p0 - self._integral)
             # r_k = (1 - K dt) r_{k-1} + K dt f_{k-1}: the envelope of f_{k-1} through the same filter
-            self.envelope = (1.0 - kdt) * self.envelope + kdt * self._model_error(prev, tau_cmd)
+            instant = self._model_error(prev, tau_cmd)
+            columns = prev.s_t * tau_exp_prev[None, :]
+            self.envelope = (1.0 - kdt) * self.envelope + kdt * instant
             self.r_alarm = (1.0 - a) * self.r_alarm + a * self.r
             self._env_alarm = (1.0 - a) * self._env_alarm + a * self.envelope
         self.terms = t
@@ -229,6 +261,11 @@ class MomentumObserver:
         white = 1.0 if t.noise_map is None else np.sqrt((t.noise_map * t.noise_map).sum(axis=1))
         self.bound_white = (np.abs(m_inv) @ (self.floor + self._env_alarm)
                             + self.z * self.alarm_noise_ratio * self.k * self.sigma_v * white)
+        if self.sequential is not None:
+            self._x = np.array(q, dtype=float)
+            e_row = np.sqrt((n_map * n_map).sum(axis=1))
+            self.sequential.update(self.mismatch, self.mismatch_integral, instant, e_row,
+                                   white * np.ones(len(coords)), m_inv, columns)
         return self.r
 
     def metric_mass(self, m: np.ndarray) -> np.ndarray:
@@ -246,7 +283,15 @@ class MomentumObserver:
     def over(self) -> np.ndarray:
         """Per coordinate: the alarm statistic beyond its bound, in N m (|r_a| > bound) or in the
         metric M_c^-1 (|M_c^-1 r_a| > bound_white)."""
-        return (np.abs(self.r_alarm) > self.bound) | (np.abs(self.r_white) > self.bound_white)
+        out = (np.abs(self.r_alarm) > self.bound) | (np.abs(self.r_white) > self.bound_white)
+        return out if self.sequential is None else out | self.sequential.over()
+
+    def alarm_ratio(self) -> float:
+        """The largest ratio of an alarm statistic to its bound at this step (every test, every
+        coordinate; locked ones included)."""
+        ratio = max(float(np.max(np.abs(self.r_alarm) / self.bound)),
+                    float(np.max(np.abs(self.r_white) / self.bound_white)))
+        return ratio if self.sequential is None else max(ratio, self.sequential.ratio())
 
     def _model_error(self, t: MomentumTerms, tau_cmd: np.ndarray) -> np.ndarray:
         """The envelope of the model's error in f at a step [N m]: each term's error taken proportional
