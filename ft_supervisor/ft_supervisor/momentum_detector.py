@@ -4,12 +4,14 @@ Each step (sample k, command k-1) the ``MomentumObserver`` gives the residual r 
 observer's coordinates (serial: the joints; five-bar: the active pair). The rule (docs/DECISIONS.md):
 
 1. Alarm: some monitored coordinate has its alarm statistic beyond its bound (``MomentumObserver.over``:
-   in N m or in the metric M_c^-1). The first alarm step opens a ``SignatureWindow`` for each onset from
+   in N m or in the metric M_c^-1; with ``detection.ramp_test`` also the ramp test of
+   ``ft_supervisor.ramp_test``). The first alarm step opens a ``SignatureWindow`` for each onset from
    the step before it back ``LOOKBACK_STEPS``; the one whose best candidate explains the most residual
    energy is used (and names the onset). The fits use the metric M_c^-1 (``ft_supervisor.isolation``).
 2. Decision, no earlier than ``debounce_steps`` alarm steps after it opened: the window's fits
    (``ft_supervisor.isolation``). One consistent actuator j with effectiveness estimate e and standard
-   error se (from the residual's noise): full failure when e + 2 se < ``full_failure_below``; otherwise
+   error se (from the residual's noise): full failure when e + 2 se < ``full_failure_below`` (with the
+   ramp test, also when its fit on the ramp windows says so: ``_ramp_estimate``); otherwise
    partial (or full, if e < ``full_failure_below``) once se <= ``EFFECTIVENESS_SE`` or the window has
    ``effectiveness_window_s``. Several consistent actuators: ambiguous (an event, once); none:
    unexplained. If the residual falls back inside the bound for ``debounce_steps`` steps before any

@@ -23,6 +23,10 @@ inertial term is the one the command asks of the model (M_c xdd_c), not the meas
 acceleration would raise the bound with the residual. ``bound_white`` is the same test on M_c^-1 r_a,
 where the velocity noise is white (docs/DECISIONS.md). Proportional errors are an approximation: with one
 link's inertia wrong the error can exceed it where M_c is ill-conditioned.
+
+``sequential`` (a ``ramp_test.RampOnsetTest``, optional) gets the mismatch e = p - p_0 - sum (S^T tau_exp +
+beta) dt (r without its feedback), its integral Psi from the measured positions and the envelope of each
+interval; ``over`` is then also its test.
 """
 
 from __future__ import annotations

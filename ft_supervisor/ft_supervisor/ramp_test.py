@@ -11,9 +11,10 @@ integral is taken from the measured positions x of the observer's coordinates,
 
     Psi_k = Pi_k - p_0 t_k - sum_{n<k} (D1_n + D1_n+1) dt / 2,   Pi_k = sum_{n<k} (M_c,n + M_c,n+1) (x_n+1 - x_n) / 2
 
-(Pi: the integral of p = M_c xd), which grows like F (t - t_f)^2 / 2 with the position noise
-sigma_Psi = sigma_q |row of M_c| a sample (sigma_q^2 = position noise^2 + quantum^2 / 12): a 20-bit
-encoder's position says more about a few milliseconds of lost torque than its velocity does.
+(Pi: the integral of p = M_c xd; on the five-bar x's increment is N (q_n+1 - q_n), N the least-squares
+map of all four encoders, as for xd), which grows like F (t - t_f)^2 / 2 with the position noise
+sigma_Psi = sigma_q |row of M_c N| a sample (sigma_q^2 = position noise^2 + quantum^2 / 12): a 20-bit
+encoder's position says about as much about a few milliseconds of lost torque as its velocity does.
 
 The first-order residual compares one filtered sample with the bound, so F crosses it after about
 z sigma_e / F whatever K is. Here, for each window length L of ``WINDOWS`` (onset k0 = k - L, with
@@ -36,6 +37,11 @@ intervals count); its share is at most sum |c_n| E_n. The test, per window and c
 with M_c the current step's (a window is some tens of ms). Windows start after the observer's last
 restart (``restart``). The quadrature of Pi and of the drive is taken as exact (its error is of order
 dt^3 a step and smooth, so the fitted a and b take it).
+
+``signature_fits`` fits each candidate actuator's signature s_j = S^T[:, j] tau_exp,j, integrated from an
+onset once (in e) and twice (in Psi), to the last samples, with each coordinate's a, b and a drift c of
+its own (e = b + c t, Psi = a + b t + c t^2 / 2: a constant model error) taken out (``SignatureFits``):
+the detector calls a full failure on it (docs/DECISIONS.md).
 """
 
 from __future__ import annotations

@@ -154,24 +154,30 @@ def residual_rows(mcap: Path) -> dict[int, np.ndarray]:
     return out
 
 
-# the five-bar case runs the online parameter fit (detection.parameter_fit: auto) through the isolation
+# the five-bar cases run the online parameter fit (detection.parameter_fit: auto) through the isolation;
+# the encoder's noise turns the ramp test on (detection.ramp_test: auto)
 MOMENTUM_CASES = {
-    "serial_observer_gain1": ([], "phi3", "full"),
-    "parallel_observer": (["faults=[{joint: leg2_phi2, time_s: 0.94, kind: partial, effectiveness: 0.5}]",
+    "serial_observer_gain1": ("serial_observer_gain1", [], "phi3", "full"),
+    "parallel_observer": ("parallel_observer",
+                          ["faults=[{joint: leg2_phi2, time_s: 0.94, kind: partial, effectiveness: 0.5}]",
                            "controller.model_error.inertia=0.1", "controller.model_error.com=0.05"],
                           "leg2_phi2", "partial"),
+    "parallel_observer_encoder": ("parallel_observer",
+                                  ["faults=[{joint: leg2_phi1, time_s: 0.94, kind: full}]",
+                                   "sensors.position_quantum_rad=6.0e-6", "sensors.velocity_noise_std_rad_s=0.001"],
+                                  "leg2_phi1", "full"),
 }
 
 
-@pytest.mark.parametrize("name", sorted(MOMENTUM_CASES))
-def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any, tmp_path: Path, name: str) -> None:
+@pytest.mark.parametrize("case", sorted(MOMENTUM_CASES))
+def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any, tmp_path: Path, case: str) -> None:
     """``detection.method: momentum``: the node graph detects the failure from what the supervisor
     measures (it does not subscribe to /ft/fault_truth), and both layouts give the direct runner's
     positions and residuals to 1e-12 and the same detection (joint, onset, effectiveness estimate)."""
     from ft_bringup.detection_scores import score  # noqa: PLC0415
     from ft_bringup.run_record import load_run  # noqa: PLC0415
 
-    extra, joint, kind = MOMENTUM_CASES[name]
+    name, extra, joint, kind = MOMENTUM_CASES[case]
     sets = [x for x in graph_api.SHORT_FAILURE if not x.startswith("detection.")]
     if extra:
         sets = [x for x in sets if not x.startswith("faults.")] + extra
