@@ -377,7 +377,7 @@ def test_teardown_watchdog_is_armed_by_a_signal_the_blocked_loop_never_sees(sig:
     try:
         assert p.wait_for_line("up")
         p.popen.send_signal(sig)
-        rc = p.popen.wait(timeout=15)
+        rc = p.wait(timeout_s=15)  # the exit and the last lines: output() is read right after
     finally:
         if p.running():
             process_tools.stop_process(p, timeout_s=0.1)

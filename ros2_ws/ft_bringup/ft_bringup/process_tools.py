@@ -61,6 +61,14 @@ class ManagedProcess:
     def running(self) -> bool:
         return self.popen.poll() is None
 
+    def wait(self, timeout_s: float | None = None) -> int:
+        """Wait for the exit (``subprocess.TimeoutExpired`` after ``timeout_s`` seconds), then for the
+        reader to take the last lines, so that ``output()`` holds everything printed; the exit code."""
+        rc = self.popen.wait(timeout=timeout_s)
+        if self.reader is not None:
+            self.reader.join(timeout=5.0)
+        return rc
+
     def output(self) -> str:
         """Everything captured so far (last 2000 lines)."""
         return "\n".join(self.lines)
