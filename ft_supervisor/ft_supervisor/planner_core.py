@@ -84,9 +84,9 @@ class PlannerCore:
     def desired(self, step: int, sample: JointSample, mode: SupervisorOutput) -> DesiredState:
         t = step * self.dt_s
         controlled = mode.active.copy()
-        zeros = np.zeros(self.n)
         if mode.safe_stop:
             q = sample.position.copy()
+            zeros = np.zeros(self.n)
             return self._out(step, q, zeros, zeros, controlled, float("nan"))
         if mode.detected_step < 0:
             tau = t - mode.path_time_offset_s
@@ -97,6 +97,7 @@ class PlannerCore:
             q, qd, qdd = self.kin.nominal(tau)
             self._last = q
             return self._out(step, q, qd, qdd, controlled, tau)
+        zeros = np.zeros(self.n)
         idx = controlled.nonzero()[0].tolist()
         locked = self.kin.locked_angles(mode, sample.position)
         k_d, k_e, k_r = mode.detected_step, mode.emergency_end_step, mode.recovery_end_step

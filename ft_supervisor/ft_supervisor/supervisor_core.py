@@ -126,24 +126,7 @@ class SupervisorCore:
         """The decision of step ``sample.step`` (``truth`` None for a detector that reads none)."""
         k = sample.step
         prev = self.mode
-        m = SupervisorOutput(  # prev's arrays, copied before anything may change them (_own_arrays)
-            step=k,
-            stage=prev.stage,
-            strategy=prev.strategy,
-            failed=prev.failed,
-            brake=prev.brake,
-            lock=prev.lock,
-            active=prev.active,
-            weights=prev.weights,
-            failure_count=prev.failure_count,
-            failure_step=prev.failure_step,
-            detected_step=prev.detected_step,
-            emergency_end_step=prev.emergency_end_step,
-            recovery_end_step=prev.recovery_end_step,
-            target_path_time_s=prev.target_path_time_s,
-            path_time_offset_s=prev.path_time_offset_s,
-            safe_stop=prev.safe_stop,
-        )
+        m = _next_mode(prev, k)  # prev's arrays, copied before anything may change them (_own_arrays)
         unchanged = True
         if not m.safe_stop:
             detections = self.detector.update(sample, truth, tau_prev)
@@ -299,6 +282,15 @@ class SupervisorCore:
         controlled = [int(i) for i in np.flatnonzero(m.active)]
         return check_path(self.kinematics, m.target_path_time_s, self.trajectory_end_s, controlled, locked,
                           sample.position, self.min_condition)
+
+
+def _next_mode(prev: SupervisorOutput, step: int) -> SupervisorOutput:
+    """A mode of ``step`` with every other field of ``prev`` (its arrays shared): the dataclass's fields
+    copied at once instead of through its ``__init__``."""
+    m = object.__new__(SupervisorOutput)
+    m.__dict__.update(prev.__dict__)
+    m.step = step
+    return m
 
 
 def _own_arrays(m: SupervisorOutput) -> None:
