@@ -15,10 +15,11 @@ from ft_supervisor.supervisor_core import build_supervisor_core
 
 
 def steps_by_hand(scenario: Any, steps: int, offset: np.ndarray | None = None,
-             offset_from: int = 0) -> Iterator[tuple[int, Any, np.ndarray, Any]]:
-    """Yields (k, sample k, command of step k - 1, supervisor) after the supervisor's update of step k.
-    ``offset`` [N m] is added to the torque the plant gets (not to the command the supervisor sees) from
-    step ``offset_from`` on."""
+                  offset_from: int = 0, with_truth: bool = False) -> Iterator[tuple[int, Any, np.ndarray, Any]]:
+    """Yields (k, sample k, command of step k - 1, supervisor) after the supervisor's update of step k
+    (its mode of step k is ``supervisor.mode``). ``offset`` [N m] is added to the torque the plant gets
+    (not to the command the supervisor sees) from step ``offset_from`` on; ``with_truth``: the
+    supervisor is handed the simulator's fault truth, as the direct runner does for ``latency``."""
     sim, ctl = build_simulator_core(scenario), build_controller_core(scenario)
     sup, plan = build_supervisor_core(scenario), build_planner_core(scenario)
     mode_prev = sup.initial_mode()
@@ -28,8 +29,9 @@ def steps_by_hand(scenario: Any, steps: int, offset: np.ndarray | None = None,
     for k in range(steps):
         if k > 0:
             sample = sim.sample()
+        truth = sim.truth() if with_truth else None
         cmd = ctl.compute(sample, desired, mode_prev)
-        mode = sup.update(sample, None, cmd_prev)
+        mode = sup.update(sample, truth, cmd_prev)
         yield k, sample, cmd_prev, sup
         desired_next = plan.desired(k + 1, sample, mode_prev)
         applied = cmd if offset is None or k < offset_from else cmd + offset

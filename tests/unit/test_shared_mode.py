@@ -9,14 +9,10 @@ is never flagged unchanged.
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from lockstep_by_hand import steps_by_hand
 
-from ft_controller.controller_core import build_controller_core
 from ft_scenario.scenario import load_scenario
-from ft_sim.simulator_core import build_simulator_core
-from ft_supervisor.planner_core import build_planner_core
-from ft_supervisor.supervisor_core import build_supervisor_core
 
 ARRAYS = ("failed", "brake", "lock", "active", "weights")
 
@@ -26,25 +22,11 @@ ARRAYS = ("failed", "brake", "lock", "active", "weights")
                                   ["run.duration_s=6.0", "detection.latency_s=0.02"]])
 def test_a_shared_mode_is_the_mode_before_and_no_mode_changes_later(sets: list[str]) -> None:
     scenario = load_scenario("serial_paper_gain1", sets)
-    sim, ctl = build_simulator_core(scenario), build_controller_core(scenario)
-    sup, plan = build_supervisor_core(scenario), build_planner_core(scenario)
-    mode_prev = sup.initial_mode()
-    sample = sim.sample()
-    desired = plan.desired(0, sample, mode_prev)
-    cmd_prev = np.zeros(sim.n)
     modes, rows, flags = [], [], []
-    for k in range(scenario.num_steps):
-        if k > 0:
-            sample = sim.sample()
-        truth = sim.truth()
-        cmd = ctl.compute(sample, desired, mode_prev)
-        mode = sup.update(sample, truth, cmd_prev)
-        modes.append(mode)
-        rows.append(mode.to_array().tobytes())
+    for _, _, _, sup in steps_by_hand(scenario, scenario.num_steps, with_truth=True):
+        modes.append(sup.mode)
+        rows.append(sup.mode.to_array().tobytes())
         flags.append(sup.mode_unchanged)
-        desired_next = plan.desired(k + 1, sample, mode_prev)
-        sim.step(cmd, mode_prev)
-        mode_prev, desired, cmd_prev = mode, desired_next, cmd
     assert [m.to_array().tobytes() for m in modes] == rows  # nothing changed a mode after its step
     detected = {d.detected_step for d in sup.detections}
     assert detected and not any(flags[k] for k in detected)
