@@ -126,12 +126,12 @@ class SerialRecoveryStages:
         if k == cyc.emergency_end_step:
             self._apply(sup, m, k, sample, cyc)
         elif k == m.recovery_end_step and m.stage == Stage.RECOVERY:
-            sup._event(k, Event.RECOVERY_END, path_time_offset_s=round(m.path_time_offset_s, 9))
+            sup.emit(k, Event.RECOVERY_END, path_time_offset_s=round(m.path_time_offset_s, 9))
             m.stage = Stage.DEGRADED
 
     def _apply(self, sup: Any, m: SupervisorOutput, k: int, sample: JointSample, cyc: Cycle) -> None:
         plan = self._plan(cyc, m, sample)  # made at k - 1 unless the emergency lasts less than a step
-        sup._event(k, Event.EMERGENCY_END)
+        sup.emit(k, Event.EMERGENCY_END)
         if plan.kind == "reposition":
             rep = plan.reposition
             j = rep.joint
@@ -141,14 +141,14 @@ class SerialRecoveryStages:
             cyc.tasks = (rep.task,)
             cyc.target_for = constant_target(plan.target_path_time_s)
             cyc.coupling = []
-            sup._event(k, Event.REPOSITION_START, joint=sup.joint_names[j], **rep.event_fields(),
+            sup.emit(k, Event.REPOSITION_START, joint=sup.joint_names[j], **rep.event_fields(),
                        reason=plan.problem)
             return
         for j in np.flatnonzero(m.brake & ~m.lock):
             m.lock[j] = True
-            sup._event(k, Event.JOINT_LOCKED, joint=sup.joint_names[j])
+            sup.emit(k, Event.JOINT_LOCKED, joint=sup.joint_names[j])
         if plan.kind == "refuse":
-            sup._safe_stop(m, k, f"recovery impossible: {plan.problem}")
+            sup.safe_stop(m, k, f"recovery impossible: {plan.problem}")
             return
         m.recovery_end_step = plan.end_step
         m.target_path_time_s = plan.target_path_time_s
@@ -160,7 +160,7 @@ class SerialRecoveryStages:
             fields["predicted_peak_torque_ratio"] = round(plan.predicted_peak_torque_ratio, 6)
         if plan.task_problems:
             fields["task_problems"] = plan.task_problems
-        sup._event(k, Event.RECOVERY_START, **fields)
+        sup.emit(k, Event.RECOVERY_START, **fields)
         m.stage = Stage.RECOVERY
 
     def _end_reposition(self, sup: Any, m: SupervisorOutput, k: int, sample: JointSample, cyc: Cycle) -> None:
@@ -168,7 +168,7 @@ class SerialRecoveryStages:
         j = rep.joint
         reached = float(sample.position[j])
         coupling = np.array(cyc.coupling) if cyc.coupling else np.array([math.nan])
-        sup._event(k, Event.REPOSITION_END, joint=sup.joint_names[j], target_rad=round(rep.target_rad, 9),
+        sup.emit(k, Event.REPOSITION_END, joint=sup.joint_names[j], target_rad=round(rep.target_rad, 9),
                    reached_rad=round(reached, 9), error_rad=round(reached - rep.target_rad, 9),
                    speed_rad_s=round(float(sample.velocity[j]), 9),
                    time_s_taken=round((k - cyc.plan.start_step) * self.dt_s, 9),
@@ -177,8 +177,8 @@ class SerialRecoveryStages:
         # healthy joints' reaction torques, as they are stopped, move it off its target)
         m.brake[j] = True
         m.lock[j] = True
-        sup._event(k, Event.BRAKE_ENGAGED, joint=sup.joint_names[j])
-        sup._event(k, Event.JOINT_LOCKED, joint=sup.joint_names[j])
+        sup.emit(k, Event.BRAKE_ENGAGED, joint=sup.joint_names[j])
+        sup.emit(k, Event.JOINT_LOCKED, joint=sup.joint_names[j])
         m.stage = Stage.EMERGENCY
         cyc.emergency_end_step = k + self.emergency_steps
         m.emergency_end_step = cyc.emergency_end_step

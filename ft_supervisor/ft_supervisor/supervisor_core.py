@@ -119,7 +119,8 @@ class SupervisorCore:
         out, self._events = self._events, []
         return out
 
-    def _event(self, step: int, event: Event, **fields: Any) -> None:
+    def emit(self, step: int, event: Event, **fields: Any) -> None:
+        """Record ``event`` at ``step`` with ``fields`` (the recovery stages call it too)."""
         self._events.append({"step": step, "time_s": round(step * self.dt_s, 9), "event": event.name, **fields})
 
     def update(self, sample: JointSample, truth: FaultTruth | None, tau_prev: np.ndarray) -> SupervisorOutput:
@@ -163,7 +164,7 @@ class SupervisorCore:
     def _on_detection(self, m: SupervisorOutput, det: Detection, sample: JointSample) -> None:
         k, j = det.detected_step, det.joint
         if det.kind == "unisolated":
-            self._safe_stop(m, k, f"failure detected but not isolated: {det.reason}")
+            self.safe_stop(m, k, f"failure detected but not isolated: {det.reason}")
             return
         name = self.joint_names[j]
         kind = det.kind
@@ -179,7 +180,7 @@ class SupervisorCore:
         extra = {"effectiveness": round(float(det.effectiveness), 6)} if det.kind == "partial" else {}
         if kind != det.kind:
             extra["detected_kind"] = det.kind
-        self._event(k, Event.FAILURE_DETECTED, joint=name, kind=kind,
+        self.emit(k, Event.FAILURE_DETECTED, joint=name, kind=kind,
                     failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9), **extra)
         # a partial failure is compensated (the controller commands torque / effectiveness) and gets the
         # same stages: stop, recovery polynomial back to the path, the rest of the path (delayed)
@@ -210,7 +211,7 @@ class SupervisorCore:
         if self.kind == "serial":
             m.brake[j] = True
             m.active[j] = False
-            self._event(k, Event.BRAKE_ENGAGED, joint=name)
+            self.emit(k, Event.BRAKE_ENGAGED, joint=name)
         elif m.active[j]:
             self._switch_active_set(m, sample, k, j)
 
@@ -233,20 +234,21 @@ class SupervisorCore:
                 f"no active set without failed joints is well conditioned: best {names} has condition "
                 f"{best[0]:.3g} > {self.min_condition:.3g}; switch refused"
             )
-            self._safe_stop(m, k, reason)
+            self.safe_stop(m, k, reason)
             return
         cond, combo = candidates[0]
         old = [self.joint_names[i] for i in np.flatnonzero(m.active)]
         m.active[:] = False
         m.active[list(combo)] = True
-        self._event(k, Event.ACTIVE_SET_SWITCHED, old=old, new=[self.joint_names[i] for i in combo],
+        self.emit(k, Event.ACTIVE_SET_SWITCHED, old=old, new=[self.joint_names[i] for i in combo],
                     condition=round(float(cond), 6))
 
-    def _safe_stop(self, m: SupervisorOutput, k: int, reason: str) -> None:
+    def safe_stop(self, m: SupervisorOutput, k: int, reason: str) -> None:
+        """Turn the mode ``m`` of step ``k`` into a safe stop (every brake on) and record why."""
         m.safe_stop = True
         m.stage = Stage.SAFE_STOP
         m.brake[:] = True
-        self._event(k, Event.SAFE_STOP, reason=reason)
+        self.emit(k, Event.SAFE_STOP, reason=reason)
 
     # --- stage timeline -------------------------------------------------------------------------
     def _advance_stage(self, m: SupervisorOutput, k: int, sample: JointSample) -> None:
@@ -256,19 +258,19 @@ class SupervisorCore:
             self.serial_stages.advance(self, m, k, sample)
             return
         if k == m.emergency_end_step:
-            self._event(k, Event.EMERGENCY_END)
+            self.emit(k, Event.EMERGENCY_END)
             if self.kind == "serial":
                 for j in np.flatnonzero(m.brake & ~m.lock):
                     m.lock[j] = True
-                    self._event(k, Event.JOINT_LOCKED, joint=self.joint_names[j])
+                    self.emit(k, Event.JOINT_LOCKED, joint=self.joint_names[j])
             problem = self._check_remaining_path(m, sample)
             if problem:
-                self._safe_stop(m, k, f"recovery impossible: {problem}")
+                self.safe_stop(m, k, f"recovery impossible: {problem}")
                 return
-            self._event(k, Event.RECOVERY_START, target_path_time_s=round(m.target_path_time_s, 9))
+            self.emit(k, Event.RECOVERY_START, target_path_time_s=round(m.target_path_time_s, 9))
             m.stage = Stage.RECOVERY
         elif k == m.recovery_end_step:
-            self._event(k, Event.RECOVERY_END, path_time_offset_s=round(m.path_time_offset_s, 9))
+            self.emit(k, Event.RECOVERY_END, path_time_offset_s=round(m.path_time_offset_s, 9))
             m.stage = Stage.DEGRADED
 
 
