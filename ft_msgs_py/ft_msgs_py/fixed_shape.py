@@ -26,7 +26,7 @@ import numpy as np
 
 from ft_msgs_py.cdr import padding, serialize
 
-_FORMATS = {"int32": "<i", "uint32": "<I", "float64": "<d"}
+SCALAR_FORMATS = {"int32": "<i", "uint32": "<I", "float64": "<d"}  # struct format of each scalar slot kind
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def _sentinel(kind: str, index: int, count: int) -> Any:
 def _packed(kind: str, value: Any) -> bytes:
     if kind == "float64[]":
         return np.asarray(value, dtype="<f8").tobytes()
-    return struct.pack(_FORMATS[kind], value)
+    return struct.pack(SCALAR_FORMATS[kind], value)
 
 
 class FixedShapeSerializer:
@@ -82,7 +82,7 @@ class FixedShapeSerializer:
         probe = _clone(template)
         sentinels = []
         for i, (path, kind) in enumerate(slots):
-            if kind not in (*_FORMATS, "float64[]"):
+            if kind not in (*SCALAR_FORMATS, "float64[]"):
                 raise ValueError(f"slot {path}: unknown kind {kind!r}")
             count = len(_get(template, path)) if kind == "float64[]" else 1
             if kind == "float64[]" and count == 0:
@@ -103,7 +103,7 @@ class FixedShapeSerializer:
         self.template = _zero_padding(data, self.padding)
         self.size = len(data)
         self._msg_type = type(template)
-        self._plan = tuple((s.offset, s.kind == "float64[]", _FORMATS.get(s.kind, ""), s.count, s.path)
+        self._plan = tuple((s.offset, s.kind == "float64[]", SCALAR_FORMATS.get(s.kind, ""), s.count, s.path)
                            for s in self.slots)
         # serialize joins the template's constant pieces with the slots' bytes, in byte order
         self._order = tuple(sorted(range(len(self.slots)), key=lambda i: self.slots[i].offset))
@@ -111,17 +111,18 @@ class FixedShapeSerializer:
         for i in self._order:
             slot = self.slots[i]
             pieces.append(self.template[pos:slot.offset])
-            pos = slot.offset + (8 * slot.count if slot.kind == "float64[]" else struct.calcsize(_FORMATS[slot.kind]))
+            width = 8 * slot.count if slot.kind == "float64[]" else struct.calcsize(SCALAR_FORMATS[slot.kind])
+            pos = slot.offset + width
         self._pieces = tuple(pieces)
         self._tail = self.template[pos:]
-        self._packers = tuple(None if s.kind == "float64[]" else struct.Struct(_FORMATS[s.kind]).pack
+        self._packers = tuple(None if s.kind == "float64[]" else struct.Struct(SCALAR_FORMATS[s.kind]).pack
                               for s in self.slots)
         # the fast path: the whole message as one struct (constant pieces as byte strings), packed
         # from the values in byte order; anything it refuses goes through the checked path
         fmt = "<"
         for i, piece in zip(self._order, self._pieces, strict=True):
             slot = self.slots[i]
-            fmt += f"{len(piece)}s" + (f"{slot.count}d" if slot.kind == "float64[]" else _FORMATS[slot.kind][1:])
+            fmt += f"{len(piece)}s" + (f"{slot.count}d" if slot.kind == "float64[]" else SCALAR_FORMATS[slot.kind][1:])
         self._struct = struct.Struct(fmt + f"{len(self._tail)}s")
         self._fast = tuple((piece, i, self.slots[i].count if self._packers[i] is None else 0)
                            for i, piece in zip(self._order, self._pieces, strict=True))

@@ -26,6 +26,7 @@ from ft_bringup.bag.qos_yaml import qos_from_rclpy
 from ft_msgs_py import convert, foreign
 from ft_msgs_py import topics as T
 from ft_msgs_py.cdr import serialize
+from ft_msgs_py.fixed_shape import SCALAR_FORMATS
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_msgs_py.samples import FaultTruth, JointSample
 from ft_msgs_py.wire import WireEncoder
@@ -137,7 +138,7 @@ class StepBlock:
 _U64 = struct.Struct("<Q")
 _POWERS = 10 ** np.arange(foreign.STEP_DIGITS - 1, -1, -1, dtype=np.int64)
 _ROW_DTYPE = {"int32": "<i4", "uint32": "<u4", "float64": "<f8"}
-_SCALAR = {"int32": struct.Struct("<i"), "uint32": struct.Struct("<I"), "float64": struct.Struct("<d")}
+_SCALAR = {kind: struct.Struct(fmt) for kind, fmt in SCALAR_FORMATS.items()}
 
 
 @dataclass
