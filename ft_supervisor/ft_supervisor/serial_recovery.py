@@ -142,7 +142,7 @@ class SerialRecoveryStages:
             cyc.target_for = constant_target(plan.target_path_time_s)
             cyc.coupling = []
             sup.emit(k, Event.REPOSITION_START, joint=sup.joint_names[j], **rep.event_fields(),
-                       reason=plan.problem)
+                     reason=plan.problem)
             return
         for j in np.flatnonzero(m.brake & ~m.lock):
             m.lock[j] = True
@@ -169,10 +169,10 @@ class SerialRecoveryStages:
         reached = float(sample.position[j])
         coupling = np.array(cyc.coupling) if cyc.coupling else np.array([math.nan])
         sup.emit(k, Event.REPOSITION_END, joint=sup.joint_names[j], target_rad=round(rep.target_rad, 9),
-                   reached_rad=round(reached, 9), error_rad=round(reached - rep.target_rad, 9),
-                   speed_rad_s=round(float(sample.velocity[j]), 9),
-                   time_s_taken=round((k - cyc.plan.start_step) * self.dt_s, 9),
-                   coupling_min=round(float(np.min(coupling)), 6), coupling_mean=round(float(np.mean(coupling)), 6))
+                 reached_rad=round(reached, 9), error_rad=round(reached - rep.target_rad, 9),
+                 speed_rad_s=round(float(sample.velocity[j]), 9),
+                 time_s_taken=round((k - cyc.plan.start_step) * self.dt_s, 9),
+                 coupling_min=round(float(np.min(coupling)), 6), coupling_mean=round(float(np.mean(coupling)), 6))
         # brake and lock at once: the joint is near rest (a slipping friction brake would let the
         # healthy joints' reaction torques, as they are stopped, move it off its target)
         m.brake[j] = True

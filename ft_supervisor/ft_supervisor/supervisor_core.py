@@ -181,7 +181,7 @@ class SupervisorCore:
         if kind != det.kind:
             extra["detected_kind"] = det.kind
         self.emit(k, Event.FAILURE_DETECTED, joint=name, kind=kind,
-                    failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9), **extra)
+                  failure_step=det.failure_step, failure_time_s=round(det.failure_step * self.dt_s, 9), **extra)
         # a partial failure is compensated (the controller commands torque / effectiveness) and gets the
         # same stages: stop, recovery polynomial back to the path, the rest of the path (delayed)
         if kind == "partial":
@@ -241,7 +241,7 @@ class SupervisorCore:
         m.active[:] = False
         m.active[list(combo)] = True
         self.emit(k, Event.ACTIVE_SET_SWITCHED, old=old, new=[self.joint_names[i] for i in combo],
-                    condition=round(float(cond), 6))
+                  condition=round(float(cond), 6))
 
     def safe_stop(self, m: SupervisorOutput, k: int, reason: str) -> None:
         """Turn the mode ``m`` of step ``k`` into a safe stop (every brake on) and record why."""

@@ -228,7 +228,7 @@ class TrackRecovery:
                 continue
             m.lock[j] = True
             sup.emit(k, Event.JOINT_LOCKED, joint=sup.joint_names[j], reason=reason,
-                       speed_rad_s=round(float(sample.velocity[j]), 9))
+                     speed_rad_s=round(float(sample.velocity[j]), 9))
         self._speed = speed
         if k < cyc.emergency_end_step - 1 and self.at_rest_after(sample, cyc.detected_step, m.failed):
             cyc.emergency_end_step = m.emergency_end_step = k + 1

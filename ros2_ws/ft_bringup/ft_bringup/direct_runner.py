@@ -119,9 +119,8 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
         cmd_prev = np.zeros(n)
         report_every = max(1, steps // 10)
         needs_truth = sup.needs_truth
-        # what the log needs at a step (the arm's markers only every ``period_steps``; residuals only from a
-        # detector that has them)
-        marker_period = view.period_steps if view is not None else 0
+        # what the log needs at a step (the arm's markers only on the view's frame steps; residuals only
+        # from a detector that has them)
         residuals = step_writer is not None and sup.has_residual
         for k in range(steps + 1):
             if k > 0:  # step 0's sample is the one the planner's desired 0 came from (one sensor draw a step)
@@ -153,7 +152,7 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
                     diag = convert.diagnostics_msg(k * step_writer.dt_ns, names, health_from_mode(mode),
                                                    mode.stage, values=sup.diagnostics_values(mode, sample))
                 step_writer.write_step(sample, truth, ee, cmd, mode, desired_next, events, diag)
-                if k % marker_period == 0:
+                if view.due(k):  # step_markers' own rule, asked before building its arguments
                     step_writer.write_markers(k, step_markers(view, sample, truth, mode_prev,
                                                               desired if k > 0 else None))
                 if residuals:
