@@ -34,6 +34,7 @@ from ft_controller.controller_core import build_controller_core
 from ft_scenario.scenario import load_scenario
 from ft_sim.actuators import ActuatorBank, ActuatorFault
 from ft_sim.simulator_core import build_simulator_core
+from ft_supervisor.detectability import loss_margin, lost_generalized_torque
 from ft_supervisor.planner_core import build_planner_core
 from ft_supervisor.supervisor_core import build_supervisor_core
 
@@ -42,7 +43,7 @@ ERRORS = {"1%": ["controller.model_error.inertia=0.01", "controller.model_error.
           "5%com/10%inertia": ["controller.model_error.inertia=0.1", "controller.model_error.com=0.05"]}
 ROBOTS = {"serial": "serial_nominal", "fivebar": "parallel_nominal"}
 EXTRA: list[str] = []  # --set overrides of every run
-STRONG_NM = 2.0  # the latency column of the failures of actuators carrying at least this torque at the onset
+STRONG_NM = 2.0  # the fourth pass's ad hoc scope (|tau| >= 2 N m at the onset), printed for comparison only
 
 
 class Loop:
@@ -81,12 +82,23 @@ class Case:
     onset_s: float
     kind: str
     torque_at_onset: float
+    lost_nm: float = math.nan  # the joint torque the actuator no longer delivers at the onset [N m]
+    margin: float = math.nan  # ft_supervisor.detectability.loss_margin at the onset (> 1: detectable)
+    lost_gen_nm: float = math.nan  # |F_i| of the coordinate with the largest |F_i| / b_i [N m]
+    bound_nm: float = math.nan  # b_i of that coordinate [N m]
     detected: bool = False
     latency_s: float = math.nan
     isolated: str | None = None
     kind_found: str | None = None
-    effectiveness: float = math.nan
+    effectiveness: float = math.nan  # the first detection's estimate
+    settled_effectiveness: float = math.nan  # what the supervisor acts on ``--settle`` s after the onset
+    settled_kind: str | None = None  # 'partial' or 'full' at that time
+    settled_after_s: float = math.nan  # the last change of that estimate, after the onset [s]
     false_alarm_before: bool = False
+
+    @property
+    def detectable(self) -> bool:
+        return self.margin > 1.0
 
 
 def inject(loop: Loop, joint: int, k_f: int, kind: str, eff: float) -> None:
@@ -95,7 +107,20 @@ def inject(loop: Loop, joint: int, k_f: int, kind: str, eff: float) -> None:
                                             acts.torque_limits_nm)
 
 
-def run_config(robot: str, error: str, noisy: bool, onsets: list[float], window_s: float) -> tuple[list[Case], int]:
+def scope(loop: Loop, joint: int, lost_nm: float) -> tuple[float, float, float]:
+    """(margin, |F_i|, b_i) of a loss of ``lost_nm`` at ``joint`` against the detector's own bound at
+    the loop's last sample (``ft_supervisor.detectability``), i the coordinate of the largest |F_i| / b_i."""
+    obs = loop.sup.detector.obs
+    f = np.abs(lost_generalized_torque(obs, joint, lost_nm))
+    i = int(np.argmax(f / obs.bound))
+    return loss_margin(obs, joint, lost_nm), float(f[i]), float(obs.bound[i])
+
+
+def run_config(robot: str, error: str, noisy: bool, onsets: list[float], window_s: float,
+               settle_s: float = 0.0) -> tuple[list[Case], int]:
+    """Every case of one (robot, error, sensors): the first detection within ``window_s`` of the onset
+    and, for a partial failure found as partial, the effectiveness the supervisor acts on ``settle_s``
+    after the onset (its degraded-stage refinement included)."""
     s = load_scenario(ROBOTS[robot], ["detection.method=momentum", *ERRORS[error], *(NOISY if noisy else []), *EXTRA])
     dt = s.run.dt_s
     names = s.robot.joint_names
@@ -111,10 +136,13 @@ def run_config(robot: str, error: str, noisy: bool, onsets: list[float], window_
     nominal_false = len(loop.sup.detections)
     cases = []
     window = int(round(window_s / dt))
+    settle = int(round(settle_s / dt))
     for k_f, t_f in sorted(onset_steps.items()):
         for j, name in enumerate(names):
             for kind, eff in (("full", 0.0), ("partial", 0.5)):
-                c = Case(robot, error, "encoder" if noisy else "exact", name, t_f, kind, float(abs(cmds[k_f, j])))
+                tau = float(abs(cmds[k_f, j]))
+                c = Case(robot, error, "encoder" if noisy else "exact", name, t_f, kind, tau, (1.0 - eff) * tau)
+                c.margin, c.lost_gen_nm, c.bound_nm = scope(snapshots[k_f], j, (1.0 - eff) * cmds[k_f, j])
                 run = copy.deepcopy(snapshots[k_f])
                 c.false_alarm_before = bool(run.sup.detections)
                 inject(run, j, k_f, kind, eff)
@@ -131,8 +159,25 @@ def run_config(robot: str, error: str, noisy: bool, onsets: list[float], window_
                     c.isolated = names[d.joint] if d.joint >= 0 else None
                     c.kind_found = d.kind
                     c.effectiveness = d.effectiveness
+                    if kind == "partial" and d.kind == "partial" and d.joint == j and settle > 0:
+                        settled(run, c, j, k_f, settle, dt)
                 cases.append(c)
     return cases, nominal_false
+
+
+def settled(run: Loop, c: Case, j: int, k_f: int, settle: int, dt: float) -> None:
+    """Run on to ``settle`` steps after the onset; the effectiveness of ``j`` the supervisor's mode
+    carries then (0 once handled as full) and the time of its last change."""
+    last = (float(run.mode_prev.weights[j]), bool(run.mode_prev.failed[j]))
+    changed = run.k - 1
+    while run.k <= k_f + settle:  # past the run's end too: the planner holds the path's end
+        run.step()
+        now = (float(run.mode_prev.weights[j]), bool(run.mode_prev.failed[j]))
+        if now != last:
+            last, changed = now, run.k - 1
+    c.settled_kind = "full" if last[1] else "partial"
+    c.settled_effectiveness = 0.0 if last[1] else last[0]
+    c.settled_after_s = (changed - k_f) * dt
 
 
 def check_continuation(window_s: float) -> float:
@@ -187,7 +232,98 @@ def write_cases(path: str, cases: list[Case]) -> None:
 
 
 def pct(values: list[float], q: float) -> float:
-    return float(np.percentile(values, q)) if values else math.nan
+    """The q-th percentile (linear interpolation); infinite where it interpolates into a miss."""
+    if not values:
+        return math.nan
+    out = float(np.percentile(values, q))
+    return math.inf if math.isnan(out) and any(math.isinf(v) for v in values) else out
+
+
+def _listed(cases: list[Case], limit: int = 8) -> str:
+    """``joint@onset(lost joint torque; |F| / b in N m, margin)`` of each case, at most ``limit``."""
+    txt = ", ".join(f"{c.joint}@{c.onset_s:g}({c.lost_nm:.2g}; {c.lost_gen_nm:.2g}/{c.bound_nm:.2g}, "
+                    f"m {c.margin:.2f})" for c in cases[:limit])
+    return (txt + (f", +{len(cases) - limit}" if len(cases) > limit else "")) or "-"
+
+
+def _ms(values: list[float]) -> str:
+    """p50 / p95 / max of latencies [ms] (a miss is infinite)."""
+    if not values:
+        return "- / - / -"
+    return " / ".join("miss" if math.isinf(v) else f"{v:.0f}" for v in (pct(values, 50), pct(values, 95), max(values)))
+
+
+def _latency(c: Case) -> float:
+    """A full failure's latency [ms], infinite unless isolated to the right joint (as the tables before)."""
+    return 1000 * c.latency_s if c.detected and c.isolated == c.joint else math.inf
+
+
+def report(cases: list[Case], robots: list[str], errors: list[str], sensor_sets: list[str], settle_s: float) -> None:
+    """The tables against the targets, scoped by ``ft_supervisor.detectability`` (docs/DECISIONS.md)."""
+    rows = [(r, e, s) for r in robots for e in errors for s in sensor_sets]
+    pick = {row: [c for c in cases if (c.robot, c.error, c.sensors) == row] for row in rows}
+    print("Full failures (detectable: the lost generalized torque beyond the detector's own bound at the onset, "
+          "margin > 1; a miss counts as infinite)\n")
+    print("| robot | model error | sensors | isolated right (all) | detectable | detectable: isolated right | "
+          "detectable: latency p50 / p95 / max [ms] | undetectable found | all: p95 / max [ms] | "
+          "old scope >= 2 N m: p95 / max [ms] |")
+    print("|" + "---|" * 10)
+    for row in rows:
+        full = [c for c in pick[row] if c.kind == "full"]
+        det = [c for c in full if c.detectable]
+        right = [c for c in full if c.detected and c.isolated == c.joint]
+        lat = [_latency(c) for c in det]
+        found = [c for c in full if not c.detectable and c.detected and c.isolated == c.joint]
+        strong = [_latency(c) for c in full if c.torque_at_onset >= STRONG_NM]
+        every = [_latency(c) for c in full]
+        print(f"| {' | '.join(row)} | {len(right)}/{len(full)} | {len(det)}/{len(full)} | "
+              f"{sum(math.isfinite(v) for v in lat)}/{len(det)} | {_ms(lat)} | {len(found)}/{len(full) - len(det)} | "
+              f"{_ms(every).split(' / ', 1)[1]} | {_ms(strong).split(' / ', 1)[1]} ({len(strong)}) |")
+    print("\nPartial failures 0.5 (detectable: half the torque against the same bound; first: the first "
+          f"detection's estimate; settled: what the supervisor acts on {settle_s:g} s after the onset)\n")
+    print("| robot | model error | sensors | right within 50 ms (all) | detectable | detectable: right within 50 ms | "
+          "first estimate error p95 / max: all found, detectable | settled estimate error p95 / max | "
+          "settled by (max) [s] | reported as full |")
+    print("|" + "---|" * 10)
+    for row in rows:
+        part = [c for c in pick[row] if c.kind == "partial"]
+        ok = [c for c in part if c.detected and c.isolated == c.joint and c.latency_s <= 0.05]
+        det = [c for c in part if c.detectable]
+        det_ok = [c for c in ok if c.detectable]
+        first = [abs(c.effectiveness - 0.5) for c in ok if c.kind_found == "partial"]
+        first_det = [abs(c.effectiveness - 0.5) for c in det_ok if c.kind_found == "partial"]
+        sett = [abs(c.settled_effectiveness - 0.5) for c in ok if c.kind_found == "partial"
+                and math.isfinite(c.settled_effectiveness)]
+        after = [c.settled_after_s for c in ok if math.isfinite(c.settled_after_s)]
+        as_full = [c for c in part if c.detected and c.kind_found == "full"]
+        print(f"| {' | '.join(row)} | {len(ok)}/{len(part)} | {len(det)}/{len(part)} | {len(det_ok)}/{len(det)} | "
+              f"{pct(first, 95):.3f} / {max(first, default=math.nan):.3f}, "
+              f"{pct(first_det, 95):.3f} / {max(first_det, default=math.nan):.3f} | "
+              f"{pct(sett, 95):.3f} / {max(sett, default=math.nan):.3f} | {max(after, default=math.nan):.3f} | "
+              f"{len(as_full)} |")
+    print("\nCases per row: joint@onset(lost joint torque [N m]; |F_i| / b_i [N m] of the coordinate of the largest "
+          "ratio, margin)")
+    for row in rows:
+        full = [c for c in pick[row] if c.kind == "full"]
+        part = [c for c in pick[row] if c.kind == "partial"]
+        print(f"\n{' '.join(row)}:")
+        print(f"  full, undetectable: {_listed([c for c in full if not c.detectable])}")
+        print(f"  full, detectable and missed or later than 20 ms: "
+              f"{_listed([c for c in full if c.detectable and _latency(c) > 20])}")
+        print(f"  full, detectable and later than 10 ms: "
+              f"{_listed([c for c in full if c.detectable and 10 < _latency(c) <= 20])}")
+        print(f"  full, found as partial: {_listed([c for c in full if c.detected and c.kind_found == 'partial'])}")
+        print(f"  full, misses (not isolated right within the window): "
+              f"{_listed([c for c in full if not (c.detected and c.isolated == c.joint)])}")
+        miss = [c for c in part if not (c.detected and c.isolated == c.joint and c.latency_s <= 0.05)]
+        print(f"  partial, undetectable: {_listed([c for c in part if not c.detectable])}")
+        print(f"  partial, detectable and not right within 50 ms: {_listed([c for c in miss if c.detectable])}")
+        print(f"  partial, misses (all): {_listed(miss)}")
+        worst = sorted((c for c in part if c.kind_found == "partial" and c.isolated == c.joint),
+                       key=lambda c: -abs(c.effectiveness - 0.5))[:3]
+        print("  partial, largest first-estimate errors: " + (", ".join(
+            f"{c.joint}@{c.onset_s:g}: first {c.effectiveness:.3f} at {1000 * c.latency_s:.0f} ms, settled "
+            f"{c.settled_effectiveness:.3f} by {c.settled_after_s:.3f} s" for c in worst) or "-"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -195,6 +331,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--onsets", default="0.5:9.5:0.5", help="first:last:step [s] (default 0.5:9.5:0.5)")
     ap.add_argument("--seeds", type=int, default=10, help="noise seeds of the fault-free runs (default 10)")
     ap.add_argument("--window", type=float, default=0.06, help="time after the onset a case runs [s]")
+    ap.add_argument("--settle", type=float, default=1.5,
+                    help="time after the onset at which a partial failure's settled estimate is read [s] (0: none)")
     ap.add_argument("--robots", default="serial,fivebar")
     levels = ",".join(ERRORS)
     ap.add_argument("--errors", default=levels, help=f"model-error levels (default {levels.replace('%', '%%')})")
@@ -230,38 +368,14 @@ def main(argv: list[str] | None = None) -> int:
     for robot in args.robots.split(","):
         for error in errors:
             for noisy in [s == "encoder" for s in sensor_sets]:
-                got, nf = run_config(robot, error, noisy, onsets, args.window)
+                got, nf = run_config(robot, error, noisy, onsets, args.window, args.settle)
                 cases += got
                 nominal_false[(robot, error, "encoder" if noisy else "exact")] = nf
                 print(f"  {robot:7s} {error:17s} {'encoder' if noisy else 'exact':7s}: {len(got)} cases "
                       f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
-    print(f"\n{len(cases)} cases, onsets {onsets[0]}..{onsets[-1]} s every {st} s, window {args.window} s\n")
-    header = ("| robot | model error | sensors | full: isolated right | latency p50 / p95 / max [ms] | "
-              "|tau| >= 2 N m: p95 / max [ms] | partial 0.5: right within 50 ms | eff. error p95 / max | "
-              "misses (|tau| at onset) |")
-    print(header)
-    print("|" + "---|" * 9)
-    for robot in args.robots.split(","):
-        for error in errors:
-            for sensors in sensor_sets:
-                sel = [c for c in cases if (c.robot, c.error, c.sensors) == (robot, error, sensors)]
-                full = [c for c in sel if c.kind == "full"]
-                right = [c for c in full if c.detected and c.isolated == c.joint]
-                lat = [1000 * c.latency_s for c in right]
-                strong = [c for c in full if c.torque_at_onset >= STRONG_NM]
-                lat_strong = [1000 * c.latency_s if c.detected and c.isolated == c.joint else math.inf for c in strong]
-                part = [c for c in sel if c.kind == "partial"]
-                pr = [c for c in part if c.detected and c.isolated == c.joint and c.latency_s <= 0.05]
-                eff_err = [abs(c.effectiveness - 0.5) for c in pr if c.kind_found == "partial"]
-                misses = [c for c in full if not (c.detected and c.isolated == c.joint)]
-                miss_txt = ", ".join(f"{c.joint}@{c.onset_s:g}({c.torque_at_onset:.2g})" for c in misses[:6])
-                if len(misses) > 6:
-                    miss_txt += f", +{len(misses) - 6}"
-                print(f"| {robot} | {error} | {sensors} | {len(right)}/{len(full)} | "
-                      f"{pct(lat, 50):.0f} / {pct(lat, 95):.0f} / {max(lat, default=math.nan):.0f} | "
-                      f"{pct(lat_strong, 95):.0f} / {max(lat_strong, default=math.nan):.0f} ({len(strong)}) | "
-                      f"{len(pr)}/{len(part)} | {pct(eff_err, 95):.3f} / {max(eff_err, default=math.nan):.3f} | "
-                      f"{miss_txt or '-'} |")
+    print(f"\n{len(cases)} cases, onsets {onsets[0]}..{onsets[-1]} s every {st} s, window {args.window} s, "
+          f"partial estimates followed to {args.settle} s after the onset\n")
+    report(cases, args.robots.split(","), errors, sensor_sets, args.settle)
     if args.cases:
         write_cases(args.cases, cases)
     print("\nTargets: full isolated right where the actuator carries torque, latency p95 <= 10 ms and max "

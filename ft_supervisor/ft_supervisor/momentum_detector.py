@@ -44,7 +44,9 @@ from ft_supervisor.momentum_observer import MomentumObserver, uncertainty_factor
 from ft_supervisor.parameter_error import ParameterErrorFit
 from ft_supervisor.ramp_test import REFERENCE_STEPS, SignatureFits
 
-REFINE_FACTOR = 3  # the degraded-stage refinement window, in effectiveness windows (0.09 s by default)
+REFINE_FACTOR = 3  # the degraded-stage refinement window's least length, in effectiveness windows (0.09 s)
+REFINE_MAX_FACTOR = 20  # its greatest length, in effectiveness windows (0.6 s by default)
+REFINE_SE = 0.01  # the refinement window grows until the effectiveness's standard error is at most this
 REFINE_MIN_CHANGE = 0.005  # a refined effectiveness closer than this (relative) to the known one is not reported
 EFFECTIVENESS_SE = 0.02  # standard error of the effectiveness estimate at which a partial is reported
 MAX_EFFECTIVENESS_FIT = 0.97  # a fit above this is no failure (the actuator delivers what is expected)
@@ -76,7 +78,9 @@ class MomentumDetector:
         self.active = np.asarray(initial_active, dtype=bool).copy()
         self._hold_until = -1  # the observer is held (restarted) through this step
         self.refine_steps = REFINE_FACTOR * self.window_steps
+        self.refine_max_steps = REFINE_MAX_FACTOR * self.window_steps
         self._refine: SignatureWindow | None = None  # a compensated joint's effectiveness, in slow motion
+        self._refine_c: np.ndarray | None = None  # the parameter fit's estimate at its start (five-bar)
         self._stage = Stage.NORMAL
         self._refined: set[int] = set()
         self._window: SignatureWindow | None = None
@@ -125,6 +129,7 @@ class MomentumDetector:
         if held:
             self.obs.reset()
             self._window = None
+            self._refine = None  # its recursion restarts with the observer's
             self._history.clear()
         serial = self.obs.model.n == len(coords)
         self.obs.locked = np.array([bool(self.failed[c]) for c in coords]) if serial else None
@@ -157,7 +162,7 @@ class MomentumDetector:
             if self.fit is not None:
                 self.fit.take_in(r, monitored)
             if self._stage == Stage.DEGRADED:
-                det = self._refine_step(k, r, prev_terms.s_t, tau_exp, self.obs.metric_mass(prev_terms.mass))
+                det = self._refine_step(k, r, phi, prev_terms.s_t, tau_exp, self.obs.metric_mass(prev_terms.mass))
                 if det is not None:
                     out.append(det)
         self._history.append((self._r_prev.copy(), self._phi_prev.copy(), r.copy(), phi.copy(), prev_terms.s_t,
@@ -199,31 +204,47 @@ class MomentumDetector:
                 w.add(fix(r_h, phi_h), s_t_h, tau_h, m_h)
             self._windows.append(w)
         self._window = self._windows[0]
+        self._refine = None  # fed no more while the alarm's window is open: started again after it
         self._opened, self._quiet, self._ambiguous_reported = k, 0, False
 
-    def _refine_step(self, k: int, r: np.ndarray, s_t: np.ndarray, tau_exp: np.ndarray,
+    def _refine_step(self, k: int, r: np.ndarray, phi: np.ndarray, s_t: np.ndarray, tau_exp: np.ndarray,
                      mass: np.ndarray) -> Detection | None:
         """Once per compensated joint, in the degraded stage (slow motion, so little of the model error
-        the failure's own acceleration excites): its effectiveness fitted over ``refine_steps``."""
+        the failure's own acceleration excites): its effectiveness fitted over at least ``refine_steps``,
+        and on until the estimate's standard error from the velocity noise is at most ``REFINE_SE`` (a
+        weak torque needs longer; at most ``refine_max_steps``). The fit is on the residual of the
+        identified model, r - Phi c, the parameter fit's c frozen at the window's start (r itself
+        without the fit)."""
         if self._refine is None:
             weak = [j for j in range(self.n) if 0.0 < self.effectiveness[j] < 1.0 and j not in self._refined]
             if not weak:
                 return None
-            self._refine = SignatureWindow(self._r_prev, weak[:1], self.obs.k, self.dt)
+            self._refine_c = None if self.fit is None else self.fit.c.copy()
+            self._refine = SignatureWindow(self._refine_residual(self._r_prev, self._phi_prev), weak[:1],
+                                           self.obs.k, self.dt)
         w = self._refine
-        w.add(r, s_t, tau_exp, mass)
+        w.add(self._refine_residual(r, phi), s_t, tau_exp, mass)
         if w.steps < self.refine_steps:
             return None
-        self._refine = None
         (fit,) = w.fits()
+        known = float(self.effectiveness[fit.joint])
+        se = known * w.effectiveness_standard_error(fit.joint, self.obs.k * self.obs.sigma_v)
+        if se > REFINE_SE and w.steps < self.refine_max_steps:
+            return None
+        self._refine = None
         self._refined.add(fit.joint)
-        eff = float(np.clip(self.effectiveness[fit.joint] * fit.effectiveness, 0.0, 1.0))
-        if abs(fit.effectiveness - 1.0) < REFINE_MIN_CHANGE or fit.unexplained > self.max_unexplained:
+        eff = float(np.clip(known * fit.effectiveness, 0.0, 1.0))
+        # the share of the window's residual energy the noise carries may stay unexplained too
+        unexplained_max = self.max_unexplained + w.noise_fraction(self.obs.k * self.obs.sigma_v)
+        if abs(fit.effectiveness - 1.0) < REFINE_MIN_CHANGE or fit.unexplained > unexplained_max:
             return None
         kind = "full" if eff < self.full_below else "partial"
         self._hold_until = max(self._hold_until, k + 1)
         return Detection(fit.joint, kind, k, k, eff if kind == "partial" else 0.0,
-                         f"effectiveness refined over {w.steps} steps")
+                         f"effectiveness refined over {w.steps} steps, standard error {se:.3g}")
+
+    def _refine_residual(self, r: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        return r if self._refine_c is None else r - phi @ self._refine_c
 
     def _publishable(self, coords: tuple[int, ...], r: np.ndarray, b: np.ndarray, over: np.ndarray) -> None:
         self.residual = np.zeros(self.n)
