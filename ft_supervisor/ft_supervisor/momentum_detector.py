@@ -23,8 +23,9 @@ observer's coordinates (serial: the joints; five-bar: the active pair). The rule
    failure's stage II, for ``settle_s`` after it and through a safe stop (the brake and the lock
    impact are torques the model cannot know), and restarted after a partial failure is compensated.
    A second alarm on a joint already known partial refines its effectiveness; so does, once per
-   compensated joint, a fit over ``REFINE_FACTOR`` effectiveness windows in the degraded stage (slow
-   motion: less of the model error the failure's own acceleration excites biases it).
+   compensated joint, a fit in the degraded stage (slow motion: less of the model error the failure's own
+   acceleration excites biases it) over ``REFINE_FACTOR`` effectiveness windows and on, until its
+   standard error is at most ``REFINE_SE`` (at most ``REFINE_MAX_FACTOR`` windows).
 """
 
 from __future__ import annotations

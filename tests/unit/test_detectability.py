@@ -9,7 +9,7 @@ import pytest
 from lockstep_by_hand import steps_by_hand
 
 from ft_scenario.scenario import load_scenario
-from ft_supervisor.detectability import lost_generalized_torque, loss_margin
+from ft_supervisor.detectability import loss_margin, lost_generalized_torque
 
 SERIAL = ["detection.method=momentum", "controller.model_error.inertia=0.01", "controller.model_error.com=0.01"]
 K0, AFTER = 1000, 150  # the offset's onset step and the steps watched after it
@@ -48,8 +48,7 @@ def test_a_held_loss_beyond_the_bound_opens_the_alarm():
 
 def test_the_margin_is_the_largest_ratio_to_the_bounds_in_both_metrics():
     s = load_scenario("parallel_nominal", ["detection.method=momentum"])
-    for k, _, _, sup in steps_by_hand(s, 300):
-        pass
+    *_, (_, _, _, sup) = steps_by_hand(s, 300)
     obs = sup.detector.obs
     f = lost_generalized_torque(obs, 2, 1.5)
     assert f.shape == (2,) and np.allclose(f, obs.terms.s_t[:, 2] * 1.5)

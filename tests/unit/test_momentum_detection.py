@@ -249,3 +249,21 @@ def test_detections_after_the_plants_own_safe_stop_are_no_false_alarms(tmp_path)
     # the same detections without the safe stop in the log would be false alarms
     without = [e for e in rec.events if e["event"] != "SAFE_STOP"]
     assert len(score(s, without)["false_alarms"]) == len(later)
+
+
+def test_a_weak_partial_failure_is_refined_until_its_standard_error_is_small():
+    """Five-bar, encoder noise, 1 % error: half of leg2_phi1's 1.35 N m lost at 2 s. The first estimate
+    is noise-limited (a standard error of about 0.07 at 47 ms); the degraded stage's refinement goes on
+    until its standard error is <= 0.01 (or 0.6 s) and the supervisor then acts on 0.5 +- 0.02."""
+    fault = "faults=[{joint: leg2_phi1, time_s: 2.0, kind: partial, effectiveness: 0.5}]"
+    s = load_scenario("parallel_nominal", [*MOMENTUM, "controller.model_error.inertia=0.01",
+                                           "controller.model_error.com=0.01", "sensors.position_quantum_rad=6.0e-6",
+                                           "sensors.velocity_noise_std_rad_s=0.001", "run.duration_s=3.3", fault])
+    steps = int(round(s.run.duration_s / s.run.dt_s)) + 1
+    sup, _, _ = run_cores(s, steps)
+    first, refined = sup.detections
+    assert (first.joint, first.kind, refined.joint, refined.kind) == (2, "partial", 2, "partial")
+    assert 0 < first.detected_step - 2000 <= 50
+    assert "refined" in refined.reason and refined.detected_step - 2000 <= 1300
+    assert abs(refined.effectiveness - 0.5) <= 0.02
+    assert sup.mode.weights[2] == refined.effectiveness
