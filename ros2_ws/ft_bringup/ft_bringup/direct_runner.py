@@ -11,7 +11,6 @@ from __future__ import annotations
 import gc
 import json
 import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ft_bringup.log_feed import LogFeed, open_log, shared_zeros, writer_process_possible
 from ft_bringup.run_log import StepRows, StepWriter, open_run_log
 from ft_bringup.run_record import RunRecord
 from ft_bringup.summary_inputs import SummaryInputs, log_summary_inputs
@@ -28,7 +28,7 @@ from ft_msgs_py import convert
 from ft_msgs_py.layouts import desired_layout, supervisor_layout
 from ft_msgs_py.topics import DIAGNOSTICS_PERIOD_STEPS
 from ft_scenario.model import Scenario
-from ft_sim.arm_view import build_arm_view, step_markers
+from ft_sim.arm_view import build_arm_view
 from ft_sim.simulator_core import build_simulator_core
 from ft_supervisor.planner_core import build_planner_core
 from ft_supervisor.supervisor_core import build_supervisor_core, health_from_mode
@@ -55,6 +55,8 @@ class SimulationArrays:
     desired: np.ndarray | None = None
     events: list[dict[str, Any]] | None = None
     summary_inputs: SummaryInputs | None = None  # what its log carries for the summary (with a log)
+    log_closed_s: float | None = None  # with a log: wall time [s] from the loop's start to the log closed
+    log_writer_cpu_s: float | None = None  # with a log: CPU time [s] of its writer process (0: none)
 
     def record(self, scenario: Scenario, log_path: str | Path | None = None) -> RunRecord:
         """The run as ``load_run`` reads it from its log (the same summary; ``test_fast_report``)."""
@@ -79,49 +81,48 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
     plan = build_planner_core(scenario)
     n, steps, dt = sim.n, sim.num_steps, sim.dt_s
     names = sim.joint_names
-    out_t = np.arange(steps + 1) * dt
-    out_q = np.zeros((steps + 1, n))
-    out_e = np.zeros((steps + 1, n))
-    out_c = np.zeros((steps + 1, n))
-    out_x = np.zeros((steps + 1, 3))
-    out_v = np.zeros((steps + 1, n))
-    out_m = np.zeros((steps + 1, supervisor_layout(n).size))
-    out_d = np.zeros((steps + 1, desired_layout(n).size))
-    out_h = np.zeros((steps + 1, n), dtype=int)
-    events_all: list[dict[str, Any]] = []
     writer = open_run_log(log_path, scenario) if log_path is not None else None
-    if writer is not None and threading.current_thread() is threading.main_thread():
-        # Ctrl-C / SIGTERM inside an MCAP write would finalise a half-written chunk: the writer holds the
-        # signal until the message is stored, closes the file, then raises KeyboardInterrupt / SystemExit.
-        writer.finalize_on_signals()
+    # with a log, the rows its writer reads are in shared memory where the writer is a process of its own
+    in_process = writer is None or not writer_process_possible()
+    zeros = np.zeros if in_process else shared_zeros
     # the serial arm's true tip poses are computed in blocks from the true positions kept at each step
-    # (``SimulatorCore.ee_poses``, the same numbers): before each flush of the log, and all at the end
+    # (``SimulatorCore.ee_poses``, the same numbers): by the log's writer before each of its flushes (into
+    # its own copy of out_x where it is a process), and all at the end
     batch_ee = sim.has_ee_poses
-    out_p = np.zeros((steps + 1, n)) if batch_ee else None
+    out_t = np.arange(steps + 1) * dt
+    out_q = zeros((steps + 1, n))
+    out_e = zeros((steps + 1, n))
+    out_c = zeros((steps + 1, n))
+    out_x = np.zeros((steps + 1, 3)) if batch_ee else zeros((steps + 1, 3))
+    out_v = zeros((steps + 1, n))
+    out_m = zeros((steps + 1, supervisor_layout(n).size))
+    out_d = zeros((steps + 1, desired_layout(n).size))
+    out_h = zeros((steps + 1, n), dtype=int)
+    out_p = zeros((steps + 1, n)) if batch_ee else None
+    events_all: list[dict[str, Any]] = []
 
     def fill_ee(rows: np.ndarray) -> None:
         out_x[rows] = sim.ee_poses(out_p[rows])
 
-    rows = StepRows(out_q, out_v, out_e, out_h, out_x, out_c, out_m, out_d, fill_ee if batch_ee else None)
-    step_writer = StepWriter(writer, names, dt, rows) if writer is not None else None
-    view = build_arm_view(scenario) if writer is not None else None
+    mode_prev = sup.initial_mode()
+    log = None
+    if writer is not None:
+        rows = StepRows(out_q, out_v, out_e, out_h, out_x, out_c, out_m, out_d, fill_ee if batch_ee else None)
+        log = open_log(LogFeed(StepWriter(writer, names, dt, rows), build_arm_view(scenario), mode_prev),
+                       in_process)
     # the loop's garbage collections need not rescan what existed before the run (a sweep's or the
     # paper run's earlier results and figures made them up to 15 % slower, measured)
     gc.freeze()
     t_start = time.perf_counter()
     try:
-        mode_prev = sup.initial_mode()
         sample = sim.sample()
         desired = plan.desired(0, sample, mode_prev)
         out_d[0] = desired.to_list()
-        if step_writer is not None:
-            step_writer.write_initial_desired(desired)
         cmd_prev = np.zeros(n)
         report_every = max(1, steps // 10)
         needs_truth = sup.needs_truth
-        # what the log needs at a step (the arm's markers only on the view's frame steps; residuals only
-        # from a detector that has them)
-        residuals = step_writer is not None and sup.has_residual
+        # what the log needs at a step beyond the rows (residuals only from a detector that has them)
+        residuals = log is not None and sup.has_residual
         for k in range(steps + 1):
             if k > 0:  # step 0's sample is the one the planner's desired 0 came from (one sensor draw a step)
                 sample = sim.sample()
@@ -130,10 +131,9 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             mode = sup.update(sample, truth if needs_truth else None, cmd_prev)
             desired_next = plan.desired(k + 1, sample, mode_prev)
             if not batch_ee:
-                out_x[k] = ee = sim.ee_pose()
+                out_x[k] = sim.ee_pose()
             else:
                 out_p[k] = sim.true_position()
-                ee = None if step_writer is None or step_writer.uses_rows(k) else sim.ee_pose()
             out_q[k], out_e[k], out_c[k] = sample.position, sample.effort, cmd
             out_v[k], out_h[k] = sample.velocity, truth.health
             if k > 0 and sup.mode_unchanged:  # the row before with this step
@@ -146,17 +146,12 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             events = sim.pop_events() + sup.pop_events()
             if events:
                 events_all.extend(_as_logged(e) for e in events)
-            if step_writer is not None:
+            if log is not None:  # the rows of step k are complete: what the log needs beyond them
                 diag = None
                 if sup.diagnostics_due(mode, DIAGNOSTICS_PERIOD_STEPS):
-                    diag = convert.diagnostics_msg(k * step_writer.dt_ns, names, health_from_mode(mode),
-                                                   mode.stage, values=sup.diagnostics_values(mode, sample))
-                step_writer.write_step(sample, truth, ee, cmd, mode, desired_next, events, diag)
-                if view.due(k):  # step_markers' own rule, asked before building its arguments
-                    step_writer.write_markers(k, step_markers(view, sample, truth, mode_prev,
-                                                              desired if k > 0 else None))
-                if residuals:
-                    step_writer.write_residuals(sup.residual_row())
+                    diag = (health_from_mode(mode), mode.stage, sup.diagnostics_values(mode, sample))
+                log.step(k, events, diag, sup.residual_row() if residuals else None,
+                         desired_next.to_array() if k == steps else None)
             if k == steps:
                 break
             sim.step(cmd, mode_prev)
@@ -168,19 +163,19 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
         wall = time.perf_counter() - t_start
         run_end = convert.run_end_event(steps, dt, "direct", wall)
         events_all.append(_as_logged(run_end))
-        if step_writer is not None:
-            step_writer.write_event(run_end)
+        if log is not None:
+            log.write_event(run_end)
         result = SimulationArrays(out_t, out_q, out_e, out_c, out_x, wall, sim.safe_stop_reason, out_v, out_m,
                                   out_d, events_all)
-        if writer is not None:  # the log carries what its summary needs beyond its messages
-            step_writer.flush()
-            result.summary_inputs = log_summary_inputs(writer, result.record(scenario, log_path))
+        if log is not None:  # the log carries what its summary needs beyond its messages
+            result.summary_inputs = log_summary_inputs(log, result.record(scenario, log_path))
     finally:
         gc.unfreeze()
-        if writer is not None:
-            if not writer.closed:
-                step_writer.flush()
-            writer.close()
+        if log is not None:
+            log.close()  # with a writer process: waits for it to finalise the file
+    if log is not None:
+        result.log_closed_s = time.perf_counter() - t_start
+        result.log_writer_cpu_s = log.writer_cpu_s
     return result
 
 

@@ -232,12 +232,44 @@ class StepWriter:
             write(T.DESIRED_STATE, wire.desired(desired_next), t_ns, t_ns)
             if self.block is None:
                 self.block = StepBlock(wire, self.writer)
+        self._after_step(t_ns, events, diagnostics)
+
+    def _after_step(self, t_ns: int, events: Iterable[dict[str, Any]], diagnostics: Any) -> None:
         for event in events:
             self._w(T.EVENTS, convert.event_msg(event), t_ns)
         if diagnostics is not None:
             self._w(T.DIAGNOSTICS, diagnostics, t_ns)
         if len(self._pending) >= BATCH_STEPS:
             self.flush()
+
+    def write_step_rows(self, step: int, events: Iterable[dict[str, Any]] = (), diagnostics: Any = None,
+                        desired_next: np.ndarray | None = None) -> None:
+        """``write_step`` of ``step`` with its values taken from the rows (``rows`` must be given): a
+        block step waits for the next ``flush``; the others (the first, every ``CHECK_EVERY_STEPS``-th,
+        the last) are encoded from the records of their rows (``step_records``), the same numbers.
+        ``desired_next``: the flat desired state sent in the step, needed where the rows end."""
+        if self.uses_rows(step):
+            self._pending.append(step)
+            self._after_step(step * self.dt_ns, events, diagnostics)
+            return
+        sample, truth, ee_pose, command, mode = self.step_records(step)
+        r = self.rows
+        n = r.position.shape[1]
+        flat = r.desired[step + 1] if desired_next is None else desired_next
+        self.write_step(sample, truth, ee_pose, command, mode, DesiredState.from_array(flat, n), events,
+                        diagnostics)
+
+    def step_records(self, step: int) -> tuple[JointSample, FaultTruth, np.ndarray, np.ndarray, SupervisorOutput]:
+        """The sample, truth, true tip pose, command and mode of ``step`` as records rebuilt from the rows
+        (float64 rows: the same numbers the runner had; time = step x dt as the simulator's)."""
+        r = self.rows
+        if r.prepare is not None:
+            r.prepare(np.array([step], dtype=np.int64))
+        sample = JointSample(step, step * self.dt_s, r.position[step].copy(), r.velocity[step].copy(),
+                             r.effort[step].copy())
+        n = r.position.shape[1]
+        return (sample, FaultTruth(step, r.health[step].copy()), r.ee_pose[step].copy(), r.command[step].copy(),
+                SupervisorOutput.from_array(r.mode[step], n))
 
     def uses_rows(self, step: int) -> bool:
         """Whether ``write_step`` of ``step`` (the next one) takes its per-step values from the rows, to
