@@ -10,15 +10,21 @@ computed torque (exact model, PD on the error), and one RK4 step of the plant wi
 no supervisor, planner, log or bookkeeping. It runs as many steps as the scenario. The direct runner
 runs the scenario with its MCAP log into a temporary directory (``direct_runner.simulate``); both in
 this one process, alternately, ``--repeat`` times; the best of each is compared. Target (issue 13):
-direct runner with log <= 2x the lean loop. ``uptime`` is printed beside the numbers. The ratio of the
-CPU times (``time.process_time`` around the lean loop and around ``simulate``: the direct runner's
-includes opening and closing its log) is printed too: on a machine shared with other work it moves
-less with the load than the wall times do.
+direct runner with log <= 2x the lean loop. ``uptime`` is printed beside the numbers.
+
+What is counted for the direct runner: its wall time from the loop's start until the log is closed
+(``SimulationArrays.log_closed_s``: the loop, the summary's inputs attached to the log, and the wait
+for the log's writer process to finish the file), as the lean loop's excludes building its model; the
+whole ``simulate`` call (building the cores, opening the log) is printed beside it. Its CPU time is
+``time.process_time`` around ``simulate`` plus the CPU of the writer process it forked and reaped
+(``resource.getrusage(RUSAGE_CHILDREN)`` before and after); on a machine shared with other work the
+CPU ratio moves less with the load than the wall times do.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import tempfile
@@ -68,6 +74,12 @@ def lean_loop(scenario: Scenario) -> float:
     return wall
 
 
+def children_cpu_s() -> float:
+    """User + system CPU time [s] of this process's reaped children (the log's writer processes)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="serial_nominal")
@@ -77,23 +89,28 @@ def main() -> int:
     if scenario.robot.kind != "serial":
         raise SystemExit("lean_loop: the lean loop is written for the serial arm")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
-    lean, direct, lean_cpu, direct_cpu = [], [], [], []
+    lean, direct, call, lean_cpu, direct_cpu = [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
             lean.append(lean_loop(scenario))
             lean_cpu.append(lean_loop.cpu_s)
-            cpu = time.process_time()
-            direct.append(direct_runner.simulate(scenario, Path(tmp) / f"run{i}.mcap").wall_time_s)
-            direct_cpu.append(time.process_time() - cpu)
+            cpu, children, t0 = time.process_time(), children_cpu_s(), time.perf_counter()
+            arrays = direct_runner.simulate(scenario, Path(tmp) / f"run{i}.mcap")
+            call.append(time.perf_counter() - t0)
+            direct_cpu.append(time.process_time() - cpu + children_cpu_s() - children)
+            direct.append(arrays.log_closed_s)
             print(f"run {i + 1}: lean loop {lean[-1]:.3f} s (CPU {lean_cpu[-1]:.3f} s), direct runner with log "
-                  f"{direct[-1]:.3f} s (CPU {direct_cpu[-1]:.3f} s)")
+                  f"{direct[-1]:.3f} s to the log closed (loop {arrays.wall_time_s:.3f} s, whole call "
+                  f"{call[-1]:.3f} s; CPU {direct_cpu[-1]:.3f} s, of which its log writer "
+                  f"{arrays.log_writer_cpu_s:.3f} s)")
     ratio = min(direct) / min(lean)
     verdict = "met" if ratio <= 2.0 else "NOT met"
     steps = scenario.num_steps
     print(f"{args.scenario}, {steps} steps: best lean {min(lean):.3f} s ({1e6 * min(lean) / steps:.0f} us/step), "
           f"best direct with log {min(direct):.3f} s ({1e6 * min(direct) / steps:.0f} us/step); "
-          f"ratio {ratio:.2f}, target <= 2: {verdict}; CPU time ratio {min(direct_cpu) / min(lean_cpu):.2f} "
-          f"(best lean {min(lean_cpu):.3f} s, best direct with log {min(direct_cpu):.3f} s)")
+          f"ratio {ratio:.2f}, target <= 2: {verdict}; whole call {min(call) / min(lean):.2f}; CPU time ratio "
+          f"{min(direct_cpu) / min(lean_cpu):.2f} (best lean {min(lean_cpu):.3f} s, best direct with log "
+          f"{min(direct_cpu):.3f} s)")
     print("uptime:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
     return 0
 

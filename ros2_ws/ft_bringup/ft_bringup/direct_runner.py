@@ -86,14 +86,14 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
     in_process = writer is None or not writer_process_possible()
     zeros = np.zeros if in_process else shared_zeros
     # the serial arm's true tip poses are computed in blocks from the true positions kept at each step
-    # (``SimulatorCore.ee_poses``, the same numbers): by the log's writer before each of its flushes (into
-    # its own copy of out_x where it is a process), and all at the end
+    # (``SimulatorCore.ee_poses``, the same numbers): by the log's writer for the steps it writes (each
+    # step once), or all at the end without a log
     batch_ee = sim.has_ee_poses
     out_t = np.arange(steps + 1) * dt
     out_q = zeros((steps + 1, n))
     out_e = zeros((steps + 1, n))
     out_c = zeros((steps + 1, n))
-    out_x = np.zeros((steps + 1, 3)) if batch_ee else zeros((steps + 1, 3))
+    out_x = zeros((steps + 1, 3))
     out_v = zeros((steps + 1, n))
     out_m = zeros((steps + 1, supervisor_layout(n).size))
     out_d = zeros((steps + 1, desired_layout(n).size))
@@ -158,7 +158,7 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             mode_prev, desired, cmd_prev = mode, desired_next, cmd
             if progress is not None and k % report_every == 0:
                 progress(k, steps, mode.stage.name)
-        if batch_ee:
+        if batch_ee and log is None:
             out_x[:] = sim.ee_poses(out_p)
         wall = time.perf_counter() - t_start
         run_end = convert.run_end_event(steps, dt, "direct", wall)
@@ -172,7 +172,7 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
     finally:
         gc.unfreeze()
         if log is not None:
-            log.close()  # with a writer process: waits for it to finalise the file
+            log.close()  # with a writer process: waits for it to finalise the file (and out_x)
     if log is not None:
         result.log_closed_s = time.perf_counter() - t_start
         result.log_writer_cpu_s = log.writer_cpu_s

@@ -33,6 +33,7 @@ import signal
 import struct
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -100,7 +101,7 @@ class LogFeed:
                 message = convert.diagnostics_msg(k * dt_ns, sw.joint_names, health, stage, values=values)
             sw.write_step_rows(k, events, message, desired_next)
             if view.due(k):
-                sample, truth = sw.step_records(k)[:2]
+                sample, truth = sw.sample_records(k)
                 mode_prev = self.initial_mode if k == 0 else SupervisorOutput.from_array(rows.mode[k - 1], n)
                 desired = None if k == 0 else DesiredState.from_array(rows.desired[k], n)
                 sw.write_markers(k, step_markers(view, sample, truth, mode_prev, desired))
@@ -111,7 +112,8 @@ class LogFeed:
     def write_event(self, event: dict[str, Any]) -> None:
         self.sw.write_event(event)
 
-    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+    def add_attachment(self, name: str, media_type: str, data: bytes | Callable[[], bytes]) -> None:
+        """``BagWriter.add_attachment`` after the steps that wait (``data``: bytes or what makes them)."""
         self.sw.flush()
         self.sw.writer.add_attachment(name, media_type, data)
 
@@ -167,7 +169,7 @@ class InlineLog(_Batches):
         self._hand_over()
         self.feed.write_event(event)
 
-    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+    def add_attachment(self, name: str, media_type: str, data: bytes | Callable[[], bytes]) -> None:
         self._hand_over()
         self.feed.add_attachment(name, media_type, data)
 
@@ -232,7 +234,7 @@ class ProcessLog(_Batches):
         self._hand_over()
         self._send(("event", event))
 
-    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+    def add_attachment(self, name: str, media_type: str, data: bytes | Callable[[], bytes]) -> None:
         self._hand_over()
         self._send(("attachment", name, media_type, data))
 

@@ -265,11 +265,16 @@ class StepWriter:
         r = self.rows
         if r.prepare is not None:
             r.prepare(np.array([step], dtype=np.int64))
+        sample, truth = self.sample_records(step)
+        return (sample, truth, r.ee_pose[step].copy(), r.command[step].copy(),
+                SupervisorOutput.from_array(r.mode[step], r.position.shape[1]))
+
+    def sample_records(self, step: int) -> tuple[JointSample, FaultTruth]:
+        """The sample and the truth of ``step`` rebuilt from the rows (``step_records``)."""
+        r = self.rows
         sample = JointSample(step, step * self.dt_s, r.position[step].copy(), r.velocity[step].copy(),
                              r.effort[step].copy())
-        n = r.position.shape[1]
-        return (sample, FaultTruth(step, r.health[step].copy()), r.ee_pose[step].copy(), r.command[step].copy(),
-                SupervisorOutput.from_array(r.mode[step], n))
+        return sample, FaultTruth(step, r.health[step].copy())
 
     def uses_rows(self, step: int) -> bool:
         """Whether ``write_step`` of ``step`` (the next one) takes its per-step values from the rows, to

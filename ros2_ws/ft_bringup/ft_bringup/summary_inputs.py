@@ -160,5 +160,5 @@ def log_summary_inputs(writer: Any, rec: RunRecord) -> SummaryInputs:
     from ft_bringup.summary import summary_inputs_of  # noqa: PLC0415 -- summary uses this module
 
     inputs = summary_inputs_of(rec)
-    writer.add_attachment(ATTACHMENT_NAME, MEDIA_TYPE, inputs.to_bytes())
+    writer.add_attachment(ATTACHMENT_NAME, MEDIA_TYPE, inputs.to_bytes)  # encoded by the writer
     return inputs

@@ -26,7 +26,7 @@ import json
 import os
 import signal
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -302,10 +302,13 @@ class BagWriter:
         self._check_open()
         self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
 
-    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+    def add_attachment(self, name: str, media_type: str, data: bytes | Callable[[], bytes]) -> None:
         """An MCAP attachment (e.g. what a run's summary needs beyond its messages), log and create
-        time 0; the open chunk is closed first."""
+        time 0; the open chunk is closed first. ``data``: the bytes, or a function that makes them
+        (called here: the direct runner's log writer process encodes them, not its loop)."""
         self._check_open()
+        if callable(data):
+            data = data()
         self._busy = True
         try:
             self._writer.flush()
