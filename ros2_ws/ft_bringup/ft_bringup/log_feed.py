@@ -6,7 +6,9 @@ and a writer turns them into the log's messages, in a process of its own where i
 /diagnostics inputs, the residual row, the last desired state), it writes step after step through
 ``run_log.StepWriter``, then the arm's markers of the frame steps (``ft_sim.arm_view.step_markers``,
 from the rows' sample, truth, mode k-1 and desired k), then the residuals: the messages, order and
-times the loop wrote itself before (``test_log_feed``).
+times the loop wrote itself before (``test_log_feed``). The rows' ``prepare`` (the serial arm's true tip
+poses from the true positions) is called for every step it writes, so with a log the writer fills the
+run's tip poses too.
 
 Two ways to run it, the same file:
 
@@ -204,7 +206,7 @@ class ProcessLog(_Batches):
                 os._exit(code)
         os.close(cmd_r)
         os.close(res_w)
-        self._pid, self._cmd, self._res = pid, cmd_w, res_r
+        self.pid, self._cmd, self._res = pid, cmd_w, res_r
         self._broken = False  # a frame was cut (a signal inside its write) or the writer is gone
         self._closed = False
         self._old_term: Any = None
@@ -251,7 +253,7 @@ class ProcessLog(_Batches):
             os.close(self._cmd)
             result = _read_all(self._res)
             os.close(self._res)
-            status = _wait(self._pid)
+            status = _wait(self.pid)
             if self._old_term is not None:
                 signal.signal(signal.SIGTERM, self._old_term)
         try:
