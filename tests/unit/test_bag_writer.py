@@ -353,3 +353,34 @@ def test_write_many_writes_the_records_of_write(tmp_path: Path) -> None:
     one, batched = records(files['one_by_one']), records(files['batched'])
     assert len(one[0]) == N_STEPS * len(TOPICS)
     assert batched == one
+
+
+def test_the_metadata_template_gives_the_full_dump(tmp_path: Path) -> None:
+    """``BagWriter.metadata_yaml`` (a template with the counts and times filled in) is
+    ``yaml.safe_dump`` of ``rosbag2_metadata()`` for counts and times of every size, also after a topic
+    is added (a new template) and with a custom value holding the template's placeholder digits."""
+    import random
+
+    from ft_bringup.bag import writer as bag_writer
+    from ft_bringup.run_log import open_run_log
+    from ft_scenario.scenario import load_scenario
+
+    rng = random.Random(5)
+    w = open_run_log(tmp_path / "t.mcap", load_scenario("serial_nominal"))
+    try:
+        for topics_added in range(2):
+            for _ in range(20):
+                for channel in range(len(w._counts)):
+                    w._counts[channel] = rng.choice([0, 1, rng.randrange(10**12), rng.randrange(10**19)])
+                w._start_ns = rng.choice([None, 0, rng.randrange(10**18)])
+                w._end_ns = (w._start_ns or 0) + rng.randrange(10**15)
+                full = yaml.safe_dump(w.rosbag2_metadata(), sort_keys=False, default_flow_style=False)
+                assert w.metadata_yaml() == full
+            assert w.prepare_metadata() is not None
+            w.add_topic(TopicSpec(f"/extra{topics_added}", "std_msgs/msg/String"))
+        w._custom_data["note"] = f"x {bag_writer._SENTINEL + 1} y"  # not a slot: dumped in full
+        w._template_key = None
+        assert w.prepare_metadata() is None
+        assert w.metadata_yaml() == yaml.safe_dump(w.rosbag2_metadata(), sort_keys=False, default_flow_style=False)
+    finally:
+        w.close()

@@ -109,6 +109,8 @@ class LogFeed:
                 sw.write_markers(k, step_markers(view, sample, truth, mode_prev, desired))
             if residual is not None:
                 sw.write_residuals(residual)
+        if self.next_step == 0:  # the close's metadata template, made while the loop runs
+            sw.writer.prepare_metadata()
         self.next_step = max(self.next_step, last + 1)
 
     def write_event(self, event: dict[str, Any]) -> None:

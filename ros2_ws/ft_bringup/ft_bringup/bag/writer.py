@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import time
 from collections.abc import Callable, Sequence
@@ -49,6 +50,15 @@ COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none'
 DEFAULT_COMPRESSION = 'zstd'
 #: zstd level of the chunks (docs/DECISIONS.md, "Log compression"): 1, a third cheaper than the library's 3
 ZSTD_LEVEL = 1
+
+
+#: ``metadata_yaml``'s placeholders: 19-digit ints no count or time of a log reaches by chance
+_SENTINEL = 7_391_846_250_000_000_000
+_SENTINEL_RE = re.compile(r'\b(7391846250000000\d{3})\b')
+
+
+def _dump_metadata(metadata: dict[str, Any]) -> str:
+    return yaml.safe_dump(metadata, sort_keys=False, default_flow_style=False)
 
 
 @dataclass
@@ -128,6 +138,8 @@ class BagWriter:
         self._busy = False
         self._pending_signal: int | None = None
         self._old_handlers: dict[int, Any] = {}
+        self._template_key: tuple[str, ...] | None = None
+        self._template: tuple[list[str], list[int]] | None = None
         if self._custom_data:
             self._writer.add_metadata(EXTRA_METADATA_NAME, dict(self._custom_data))
         for spec in topics or []:
@@ -320,7 +332,10 @@ class BagWriter:
         """The bag metadata (the mapping under ``rosbag2_bagfile_information`` in metadata.yaml)."""
         start = self._start_ns or 0
         duration = (self._end_ns - start) if self._start_ns is not None else 0
-        count = self.message_count
+        return self._metadata(start, duration, self.message_count,
+                              [self._counts[t.channel_id] for t in self._topics.values()])
+
+    def _metadata(self, start: int, duration: int, count: int, counts: list[int]) -> dict[str, Any]:
         return {
             'version': METADATA_VERSION,
             'storage_identifier': 'mcap',
@@ -336,9 +351,9 @@ class BagWriter:
                         'offered_qos_profiles': t.qos,
                         'type_description_hash': t.type_hash,
                     },
-                    'message_count': self._counts[t.channel_id],
+                    'message_count': topic_count,
                 }
-                for name, t in self._topics.items()
+                for (name, t), topic_count in zip(self._topics.items(), counts, strict=True)
             ],
             'compression_format': '',
             'compression_mode': '',
@@ -353,6 +368,40 @@ class BagWriter:
             'ros_distro': ROS_DISTRO,
         }
 
+    def metadata_yaml(self) -> str:
+        """``yaml.safe_dump`` of ``rosbag2_metadata()`` (as ``close`` writes it), from a template dumped
+        once per set of topics (``prepare_metadata``) with the counts and times filled in: the same text
+        (an int is one plain YAML scalar wherever it stands: never folded, quoted or re-indented),
+        about 9 ms less at the close of a run's log. Without a usable template, dumped in full."""
+        start = self._start_ns or 0
+        duration = (self._end_ns - start) if self._start_ns is not None else 0
+        counts = [self._counts[t.channel_id] for t in self._topics.values()]
+        template = self.prepare_metadata()
+        if template is None:
+            return _dump_metadata(self._metadata(start, duration, self.message_count, counts))
+        values = [start, duration, self.message_count, *counts]
+        parts, slots = template
+        out = list(parts)
+        for i, slot in enumerate(slots):
+            out[2 * i + 1] = str(values[slot])
+        return ''.join(out)
+
+    def prepare_metadata(self) -> tuple[list[str], list[int]] | None:
+        """The template of ``metadata_yaml`` for the topics registered now (made once; None if the
+        sentinels are not each where they belong)."""
+        key = tuple(self._topics)
+        if self._template_key == key:
+            return self._template
+        n = len(self._topics)
+        sentinels = [_SENTINEL + i for i in range(3 + n)]
+        text = _dump_metadata(self._metadata(*sentinels[:3], sentinels[3:]))
+        pieces = _SENTINEL_RE.split(text)  # text, sentinel, text, sentinel, ..., text
+        slots = [int(v) - _SENTINEL for v in pieces[1::2]]
+        expected = sorted([0, 0, 1, 1, 2, 2, *range(3, 3 + n)])  # start, duration and count are there twice
+        self._template = (pieces, slots) if sorted(slots) == expected else None
+        self._template_key = key
+        return self._template
+
     def close(self) -> None:
         """Write the rosbag2 metadata record, summary and footer, and close the file. Idempotent."""
         if self._closed:
@@ -360,7 +409,7 @@ class BagWriter:
         self._busy = True
         try:
             self._writer.flush()
-            serialized = yaml.safe_dump(self.rosbag2_metadata(), sort_keys=False, default_flow_style=False)
+            serialized = self.metadata_yaml()
             self._writer.add_metadata('rosbag2', {'serialized_metadata': serialized})
             self._writer.finish()
             self._fh.flush()
