@@ -199,16 +199,17 @@ class FiveBarPlant:
         return q, qd
 
     # --- stepping -----------------------------------------------------------------------
-    def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray | None = None) -> None:
+    def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray | None = None, *, checked: bool = False) -> None:
         """Advance one control period with ``tau_cmd`` [N m] held; ``brake_cmd`` is ignored (the
         five-bar never brakes) but, if given, must have one entry per joint. ValueError on a wrong
         shape or a non-finite torque; ``plant_guard.PlantDiverged`` (state unchanged) if the step would make
-        the state non-finite or a joint faster than ``max_speed_rad_s``."""
+        the state non-finite or a joint faster than ``max_speed_rad_s``. ``checked``: as the serial
+        plant's (a float array of n finite values, checked by the simulator core)."""
         n = self.n
-        tau = np.asarray(tau_cmd, dtype=float)
-        if tau.shape != (n,):
+        tau = tau_cmd if checked else np.asarray(tau_cmd, dtype=float)
+        if not checked and tau.shape != (n,):
             raise ValueError(f"tau_cmd must have shape ({n},), got {tau.shape}")
-        if not np.isfinite(tau).all():
+        if not checked and not np.isfinite(tau).all():
             raise ValueError(f"tau_cmd must be finite, got {tau}")
         if brake_cmd is not None and np.shape(brake_cmd) != (n,):
             raise ValueError(f"brake_cmd must have shape ({n},), got {np.shape(brake_cmd)}")

@@ -80,6 +80,9 @@ class SerialPlant:
         self.braked = np.zeros(n, dtype=bool)  # brakes that acted over the last interval
         self.applied_torque = np.zeros(n)
         self.brake_torque = np.zeros(n)  # RK4-weighted mean over the last interval's stages and sub-steps
+        self._no_brake = np.zeros(n, dtype=bool)
+        self._no_brake_torque = np.zeros(n)
+        self._no_brake.flags.writeable = self._no_brake_torque.flags.writeable = False
         self.events: list[tuple[int, str, int]] = []
         self._onsets: dict[int, list[int]] = {}
         for k, j in actuators.onset_steps():
@@ -163,25 +166,31 @@ class SerialPlant:
         if self.locked[joint]:
             self.locked[joint] = False
             self.qd[joint] = 0.0
-            self.braked[joint] = False
+            if self.braked[joint]:
+                self.braked = self.braked.copy()
+                self.braked[joint] = False
             self.events.append((self.step_index, "joint_released", int(joint)))
             self._set_active()
 
     # --- stepping -----------------------------------------------------------------------
-    def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray) -> None:
+    def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray, *, checked: bool = False) -> None:
         """Advance one control period with torque ``tau_cmd`` [N m] held and brakes ``brake_cmd`` (bool).
 
         A brake acts only on an unlocked joint whose actuator is FAILED or PARTIAL; on a healthy
         joint the command is ignored. Raises ValueError on a wrong shape or a non-finite torque, and
         ``plant_guard.PlantDiverged`` (state unchanged) if the step would make the state non-finite
-        or a joint faster than ``max_speed_rad_s``.
+        or a joint faster than ``max_speed_rad_s``. ``checked``: ``tau_cmd`` is a float array of n
+        finite values already (the simulator core checks every command), not checked again.
         """
         n = self.n
-        tau = np.asarray(tau_cmd, dtype=float)
-        if tau.shape != (n,):
-            raise ValueError(f"tau_cmd must have shape ({n},), got {tau.shape}")
-        if not all_finite(tau):
-            raise ValueError(f"tau_cmd must be finite, got {tau}")
+        if checked:
+            tau = tau_cmd
+        else:
+            tau = np.asarray(tau_cmd, dtype=float)
+            if tau.shape != (n,):
+                raise ValueError(f"tau_cmd must have shape ({n},), got {tau.shape}")
+            if not all_finite(tau):
+                raise ValueError(f"tau_cmd must be finite, got {tau}")
         bcmd = np.asarray(brake_cmd, dtype=bool)
         if bcmd.shape != (n,):
             raise ValueError(f"brake_cmd must have shape ({n},), got {bcmd.shape}")
@@ -202,11 +211,11 @@ class SerialPlant:
                     braked = braked & ~at_rest
                 any_brake = bool(braked.any())
         else:
-            braked = np.zeros(n, dtype=bool)
+            braked = self._no_brake  # read-only, shared by the steps without a brake command
         self.braked = braked
         self.applied_torque = applied
         qd_start = self.qd.copy() if any_brake else self.qd
-        self.brake_torque = np.zeros(n)
+        self.brake_torque = np.zeros(n) if any_brake else self._no_brake_torque  # the same: read-only
         if self._free.size:
             self._integrate(applied, braked, any_brake)
         self.step_index = k + 1

@@ -126,7 +126,7 @@ class SimulatorCore:
                 self._events.append(self._event_dict(self.step_index, "FORCED_LOCK",
                                                      joint=self.joint_names[j], speed_rad_s=speed))
         try:
-            self.plant.step(tau, mode.brake)
+            self.plant.step(tau, mode.brake, checked=True)  # tau: n finite floats, checked above
         except PlantDiverged as exc:  # the plant kept the state before the step
             joint = self.joint_names[exc.joint] if exc.joint >= 0 else None
             self._events.append(self._event_dict(self.step_index, "PLANT_DIVERGED", joint=joint,
