@@ -12,10 +12,11 @@ run's tip poses too.
 
 Two ways to run it, the same file:
 
-- ``ProcessLog`` (where the runner is the process's only thread, on POSIX): the run's rows live in
-  anonymous shared memory (``shared_zeros``) and the writer is a forked process. The loop sends, every
-  ``SHIP_STEPS`` steps, the last complete step and that batch's extras through a pipe (one pickled
-  frame, length first); the writer does CDR, MCAP records, chunks, zstd and the file on the other core.
+- ``ProcessLog`` (where the runner is the process's only thread, on POSIX with two cores or more:
+  ``writer_process_possible``): the run's rows live in anonymous shared memory (``shared_zeros``) and
+  the writer is a forked process. The loop sends, every ``SHIP_STEPS`` steps, the last complete step
+  and that batch's extras through a pipe (one pickled frame, length first); the writer does CDR, MCAP
+  records, chunks, zstd and the file on the other core.
   It ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process group): it ends when
   told to close, or when the pipe ends (the runner died or was interrupted inside a frame, whose batch is
   then dropped), and always finalises the file with every step it was given. The runner waits for it in
@@ -60,10 +61,12 @@ class LogWriterError(RuntimeError):
 
 
 def writer_process_possible() -> bool:
-    """Whether the log can be written by a forked process: POSIX, called from the main thread of a
-    process that runs no other Python thread (forking a threaded process is not safe)."""
-    return (hasattr(os, "fork") and threading.current_thread() is threading.main_thread()
-            and threading.active_count() == 1 and os.environ.get("FT_LOG_WRITER", "") != "inline")
+    """Whether the log is written by a forked process: POSIX, more than one core, called from the main
+    thread of a process that runs no other Python thread (forking a threaded process is not safe),
+    and not ``FT_LOG_WRITER=inline``."""
+    return (hasattr(os, "fork") and (os.cpu_count() or 1) > 1
+            and threading.current_thread() is threading.main_thread() and threading.active_count() == 1
+            and os.environ.get("FT_LOG_WRITER", "") != "inline")
 
 
 def shared_zeros(shape: tuple[int, ...], dtype: Any = float) -> np.ndarray:
