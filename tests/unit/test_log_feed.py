@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -43,15 +44,16 @@ def _messages(path: Path) -> list[tuple]:
 
 
 @pytest.fixture(autouse=True)
-def _no_twin_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+def _process_writer(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The writer process even where an earlier test of the session left a thread running."""
     monkeypatch.setenv("FT_TWIN_CACHE", "off")
+    monkeypatch.setattr(direct_runner, "writer_process_possible", lambda: True)
 
 
 @pytest.mark.parametrize(("name", "sets"), SCENARIOS)
 def test_the_writer_process_writes_the_log_of_the_loops_process(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                                  name: str, sets: list[str]) -> None:
     scenario = load_scenario(name, sets)
-    assert log_feed.writer_process_possible()
     started: list[int] = []
     fork = log_feed.ProcessLog.__init__
 
@@ -64,7 +66,7 @@ def test_the_writer_process_writes_the_log_of_the_loops_process(tmp_path: Path, 
     assert len(started) == 1 and forked.log_writer_cpu_s > 0.0
     with pytest.raises(ChildProcessError):  # reaped: no zombie
         os.waitpid(started[0], os.WNOHANG)
-    monkeypatch.setenv("FT_LOG_WRITER", "inline")
+    monkeypatch.setattr(direct_runner, "writer_process_possible", lambda: False)
     inline = direct_runner.simulate(scenario, tmp_path / "inline.mcap")
     assert len(started) == 1 and inline.log_writer_cpu_s == 0.0
     for field in ("position", "velocity", "effort", "command", "ee_pose", "mode", "desired"):
@@ -75,6 +77,20 @@ def test_the_writer_process_writes_the_log_of_the_loops_process(tmp_path: Path, 
     assert len(ours) == len(theirs) > 7 * scenario.num_steps
     assert ours == theirs
     assert {m[0] for m in ours} >= {T.ARM_MARKERS, T.DIAGNOSTICS, T.EVENTS}
+
+
+def test_no_writer_process_beside_other_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A process with another Python thread (a Dask worker) writes its log in the loop's process."""
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait, daemon=True)
+    thread.start()
+    try:
+        assert not log_feed.writer_process_possible()
+    finally:
+        stop.set()
+        thread.join()
+    monkeypatch.setenv("FT_LOG_WRITER", "inline")
+    assert not log_feed.writer_process_possible()
 
 
 def test_a_runner_that_fails_keeps_its_complete_steps(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
