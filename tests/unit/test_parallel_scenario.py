@@ -53,8 +53,8 @@ def paper_run() -> dict[str, Any]:
         sim = build_sim(s)
         step = sim.plant.step
 
-        def step_and_measure(tau: np.ndarray, brake: np.ndarray | None = None) -> None:
-            step(tau, brake)
+        def step_and_measure(tau: np.ndarray, brake: np.ndarray | None = None, **kwargs: Any) -> None:
+            step(tau, brake, **kwargs)
             closure.append(sim.plant.closure_error())
 
         sim.plant.step = step_and_measure
