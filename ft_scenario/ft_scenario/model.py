@@ -257,7 +257,7 @@ class Detection:
     parameter_fit: str = leaf("str", "auto", choices=("auto", "always", "never"))  # auto: the five-bar
     parameter_fit_delay_s: float = leaf("float", 0.05, check=_nonneg)
     # the alarm also by the windowed slope test on the unfiltered momentum mismatch (docs/DECISIONS.md)
-    ramp_test: str = leaf("str", "auto", choices=("auto", "always", "never"))  # auto: with velocity noise
+    ramp_test: str = leaf("str", "always", choices=("auto", "always", "never"))  # auto: with velocity noise only
 
 
 @dataclass(frozen=True)

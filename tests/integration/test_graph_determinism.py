@@ -155,7 +155,7 @@ def residual_rows(mcap: Path) -> dict[int, np.ndarray]:
 
 
 # the five-bar cases run the online parameter fit (detection.parameter_fit: auto) through the isolation;
-# the encoder's noise turns the ramp test on (detection.ramp_test: auto)
+# the ramp test is on (detection.ramp_test: always, the default)
 MOMENTUM_CASES = {
     "serial_observer_gain1": ("serial_observer_gain1", [], "phi3", "full"),
     "parallel_observer": ("parallel_observer",

@@ -103,7 +103,7 @@ def test_a_torque_step_is_found_within_the_computed_time():
         assert alarm is not None and k0 < alarm <= k0 + expected, (seed, alarm, expected)
 
 
-def test_ramp_test_field_is_validated_and_auto_follows_the_velocity_noise():
+def test_ramp_test_field_is_validated_on_by_default_and_auto_follows_the_velocity_noise():
     with pytest.raises(ScenarioError, match=r"detection\.ramp_test"):
         load_scenario("parallel_nominal", ["detection.method=momentum", "detection.ramp_test=maybe"])
     from ft_supervisor.momentum_detector import build_momentum_detector  # noqa: PLC0415
@@ -112,7 +112,8 @@ def test_ramp_test_field_is_validated_and_auto_follows_the_velocity_noise():
         return build_momentum_detector(load_scenario("parallel_nominal", ["detection.method=momentum",
                                                                           *sets])).obs.sequential is not None
 
-    assert not has_ramp([]) and has_ramp(ENCODER) and has_ramp(["detection.ramp_test=always"])
+    assert has_ramp([]) and has_ramp(ENCODER) and has_ramp(["detection.ramp_test=always"])
+    assert not has_ramp(["detection.ramp_test=auto"]) and has_ramp([*ENCODER, "detection.ramp_test=auto"])
     assert not has_ramp([*ENCODER, "detection.ramp_test=never"])
 
 
