@@ -1,6 +1,7 @@
 """The detectability criterion of the detection targets (ft_supervisor.detectability): a held loss whose
 margin stays under 1 never opens the first-order alarm, one with margin well over 1 does; and the margin
-is the detector's own bound, in N m and in the metric M_c^-1."""
+is the detector's own bound, in N m and in the metric M_c^-1. The criterion is the first-order test's
+bound, so these runs switch the ramp test off (it may find a loss of margin < 1: docs/DECISIONS.md)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from lockstep_by_hand import steps_by_hand
 from ft_scenario.scenario import load_scenario
 from ft_supervisor.detectability import loss_margin, lost_generalized_torque
 
-SERIAL = ["detection.method=momentum", "controller.model_error.inertia=0.01", "controller.model_error.com=0.01"]
+SERIAL = ["detection.method=momentum", "controller.model_error.inertia=0.01", "controller.model_error.com=0.01",
+          "detection.ramp_test=never"]
 K0, AFTER = 1000, 150  # the offset's onset step and the steps watched after it
 
 
