@@ -20,10 +20,12 @@ from ft_bringup.bag import bag_info
 from ft_bringup.run_record import load_run
 from ft_msgs_py import topics as T
 
-# serial_paper_gain1 run for 60 s at dt 1 ms (steps 0..60000): about 5 s of loop, so the interrupt comes
-# well before the end (as shipped, 10.8 s, the loop takes under a second and the run could finish first)
-DURATION = "run.duration_s=60"
-FULL_STEPS = 60001
+# serial_nominal run for 120 s at dt 1 ms (steps 0..120000): about 5 s of loop on a quiet machine, so the
+# interrupt comes well before the end (as shipped, 10 s, the loop takes under half a second and the run
+# could finish first; serial_paper_gain1 stops safely at 5 s, and since the log is written beside the
+# loop its 60 s of stopped steps take about a second)
+DURATION = "run.duration_s=120"
+FULL_STEPS = 120001
 STARTED_BYTES = 64 * 1024  # the writer synced at least once: the loop is running
 # A child inherits an ignored SIGINT (a test session started in the background, nohup); Python then
 # never raises KeyboardInterrupt. A terminal's Ctrl-C reaches a process with the default disposition,
@@ -41,7 +43,7 @@ def ft_argv(*args: str) -> list[str]:
 def test_ctrl_c_finalises_the_log(tmp_path: Path) -> None:
     out = tmp_path / "run"
     log = out / "run.mcap"
-    argv = ft_argv("run", "serial_paper_gain1", "--set", DURATION, "--out", str(out), "--no-figures")
+    argv = ft_argv("run", "serial_nominal", "--set", DURATION, "--out", str(out), "--no-figures")
     proc = process_tools.start_process("ft_run", argv)
     try:
         t0 = time.monotonic()
