@@ -12,11 +12,12 @@ observer's coordinates (serial: the joints; five-bar: the active pair). The rule
    (``ft_supervisor.isolation``). One consistent actuator j with effectiveness estimate e and standard
    error se (from the residual's noise): full failure when e + 2 se < ``full_failure_below`` (with the
    ramp test, also when its fit on the ramp windows says so: ``_ramp_estimate``); otherwise
-   partial (or full, if e < ``full_failure_below``) once se <= ``EFFECTIVENESS_SE`` or the window has
-   ``effectiveness_window_s``. Several consistent actuators: ambiguous (an event, once); none:
-   unexplained. If the residual falls back inside the bound for ``debounce_steps`` steps before any
-   decision, the alarm is dismissed (an event; no detection). Ambiguous or unexplained until
-   ``isolation_timeout_s``: a detection of kind 'unisolated' (the supervisor stops the robot safely).
+   partial (or full, if e < ``full_failure_below``) once the window has ``effectiveness_window_s``,
+   or earlier once the estimate is sharp (``_sharp_partial``). Several consistent actuators: ambiguous
+   (an event, once); none: unexplained. If the residual falls back inside the bound for
+   ``debounce_steps`` steps before any decision, the alarm is dismissed (an event; no detection).
+   Ambiguous or unexplained until ``isolation_timeout_s``: a detection of kind 'unisolated' (the
+   supervisor stops the robot safely).
 3. The observer takes the supervisor's view of the actuators (``observe_mode``): the expected torque is
    the command times each actuator's effectiveness (``mode.weights``; 0 once failed); failed joints
    are not monitored (serial) or not candidates. It is held at zero (restarted every step) during a
@@ -49,7 +50,8 @@ REFINE_FACTOR = 3  # the degraded-stage refinement window's least length, in eff
 REFINE_MAX_FACTOR = 20  # its greatest length, in effectiveness windows (0.6 s by default)
 REFINE_SE = 0.01  # the refinement window grows until the effectiveness's standard error is at most this
 REFINE_MIN_CHANGE = 0.005  # a refined effectiveness closer than this (relative) to the known one is not reported
-EFFECTIVENESS_SE = 0.02  # standard error of the effectiveness estimate at which a partial is reported
+EFFECTIVENESS_SE = 0.02  # the most a partial's estimate may move over the debounce steps of an early decision
+SHARP_SE = 0.005  # the standard error (noise and declared model error) at which a partial is decided early
 MAX_EFFECTIVENESS_FIT = 0.97  # a fit above this is no failure (the actuator delivers what is expected)
 AMBIGUITY_FACTOR = 2.0  # the ambiguity margin in units of what model error and noise can leave unexplained
 LOOKBACK_STEPS = 10  # onsets tried before the alarm step: the windows start up to this many steps earlier
@@ -90,6 +92,7 @@ class MomentumDetector:
         self._opened = -1
         self._quiet = 0
         self._ambiguous_reported = False
+        self._sharp: list[tuple[int, float]] = []
         self._r_prev = np.zeros(0)
         self._phi_prev = np.zeros((0, 0))
         self._events: list[dict[str, Any]] = []
@@ -207,6 +210,7 @@ class MomentumDetector:
         self._window = self._windows[0]
         self._refine = None  # fed no more while the alarm's window is open: started again after it
         self._opened, self._quiet, self._ambiguous_reported = k, 0, False
+        self._sharp = []  # (joint, effectiveness) of the decision steps (``_sharp_partial``)
 
     def _refine_step(self, k: int, r: np.ndarray, phi: np.ndarray, s_t: np.ndarray, tau_exp: np.ndarray,
                      mass: np.ndarray) -> Detection | None:
@@ -281,6 +285,8 @@ class MomentumDetector:
                     c = Candidate(c.joint, ramp[0], c.unexplained)
             if settled and not full_now:
                 c, onset = self._at_ramp_onset(k, c, onset)
+            elif not full_now:
+                settled, c, onset, se = self._sharp_partial(k, c, onset, se)
             if full_now or settled:
                 known_eff = self.effectiveness[c.joint]
                 absolute = c.effectiveness * (known_eff if 0.0 < known_eff < 1.0 else 1.0)
@@ -289,6 +295,7 @@ class MomentumDetector:
                 self._window = None
                 return self._detected(k, c.joint, kind, eff, se, onset)
             return None
+        self._sharp.clear()  # the sharp estimate's steps are consecutive isolated ones
         if result.status == "ambiguous" and not self._ambiguous_reported:
             self._ambiguous_reported = True
             self._event(k, "DETECTION_AMBIGUOUS", candidates=[
@@ -305,6 +312,35 @@ class MomentumDetector:
                     f"{best.effectiveness:.3g})" if best is not None else ""))
             return Detection(-1, "unisolated", self._opened, k, 0.0, reason)
         return None
+
+    def _sharp_partial(self, k: int, c: Candidate, onset: int, se: float) -> tuple[bool, Candidate, int, float]:
+        """Before the full effectiveness window: a partial is decided once its estimate is sharp. The
+        estimate is the one a decision would report (``_at_ramp_onset``); it is sharp when, for the last
+        ``debounce_steps`` steps, the same joint was isolated with estimates within ``EFFECTIVENESS_SE``
+        of each other, the window from its onset spans at least the observer's time constant 1 / K, and
+        the standard error hypot(noise's, declared model error's) is at most ``SHARP_SE`` (3 standard
+        errors within 0.015: no worse than the full window's measured estimates with the encoder). The
+        model error's share is d_M |1 - e| (the most the declared inertia error's spill biases the fit
+        in the metric M_c^-1) on the model's own residual, 0 on the identified model's (the spill is in
+        Phi, so it leaves the corrected residual too)."""
+        rep, rep_onset = self._at_ramp_onset(k, c, onset)
+        w = next((x for x in self._windows if x.onset_step == rep_onset), self._window)
+        assert w is not None
+        se_noise = w.effectiveness_standard_error(rep.joint, self.obs.k * self.obs.sigma_v)
+        known = self.effectiveness[rep.joint]
+        scale = known if 0.0 < known < 1.0 else 1.0
+        e_abs = rep.effectiveness * scale
+        se_model = 0.0 if self.fit is not None else self.obs.d_m * abs(1.0 - e_abs)
+        se_total = float(np.hypot(se_noise * scale, se_model))
+        self._sharp.append((rep.joint, e_abs))
+        recent = self._sharp[-self.debounce:]
+        spans = k - rep_onset + 1 >= int(np.ceil(1.0 / (self.obs.k * self.dt)))
+        sharp = (len(recent) == self.debounce and spans and se_total <= SHARP_SE
+                 and all(j == rep.joint for j, _ in recent)
+                 and max(e for _, e in recent) - min(e for _, e in recent) <= EFFECTIVENESS_SE)
+        if not sharp:
+            return False, c, onset, se
+        return True, rep, rep_onset, se_total
 
     def _ramp_fits(self, k: int) -> tuple[SignatureFits, int] | None:
         """The candidates' fits on the ramp windows (``RampOnsetTest.signature_fits``: the mismatch and
