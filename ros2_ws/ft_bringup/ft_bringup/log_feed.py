@@ -14,9 +14,9 @@ Two ways to run it, the same file:
 
 - ``ProcessLog`` (where the runner is the process's only thread, on POSIX with two cores or more:
   ``writer_process_possible``): the run's rows live in anonymous shared memory (``shared_zeros``) and
-  the writer is a forked process. The loop sends, every ``SHIP_STEPS`` steps, the last complete step
-  and that batch's extras through a pipe (one pickled frame, length first); the writer does CDR, MCAP
-  records, chunks, zstd and the file on the other core.
+  the writer is a forked process. The loop sends, every ``SHIP_STEPS`` steps (``TAIL_SHIP_STEPS`` near
+  the end), the last complete step and that batch's extras through a pipe (one pickled frame, length
+  first); the writer does CDR, MCAP records, chunks, zstd and the file on the other core.
   It ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process group): it ends when
   told to close, or when the pipe ends (the runner died or was interrupted inside a frame, whose batch is
   then dropped), and always finalises the file with every step it was given. The runner waits for it in
@@ -46,8 +46,10 @@ from ft_msgs_py import convert
 from ft_msgs_py.layouts import DesiredState, SupervisorOutput
 from ft_sim.arm_view import ArmViewCore, step_markers
 
-#: The loop hands the writer its steps this many at a time.
+#: The loop hands the writer its steps this many at a time; in the run's last ``SHIP_STEPS`` steps,
+#: ``TAIL_SHIP_STEPS`` at a time, so that what the writer has left when the loop ends is short.
 SHIP_STEPS = 250
+TAIL_SHIP_STEPS = 25
 _FRAME_HEAD = struct.Struct("<Q")
 
 # What a step gives the log beyond its rows: events (dicts), /diagnostics inputs (health, stage, values)
@@ -134,7 +136,8 @@ class LogFeed:
 class _Batches:
     """What both transports share: the extras of the steps not yet handed over, the last complete step."""
 
-    def __init__(self) -> None:
+    def __init__(self, last_step: int) -> None:
+        self._last_step = last_step  # the run's last step (its rows' count - 1)
         self._extras: dict[int, Extras] = {}
         self._done = -1
         self._handed = -1
@@ -145,7 +148,7 @@ class _Batches:
         if events or diagnostics is not None or residual is not None or desired_next is not None:
             self._extras[k] = (events, diagnostics, residual, desired_next)
         self._done = k
-        if k - self._handed >= SHIP_STEPS:
+        if k - self._handed >= (SHIP_STEPS if self._last_step - k >= SHIP_STEPS else TAIL_SHIP_STEPS):
             self._hand_over()
 
     def _take(self) -> tuple[int, dict[int, Extras]] | None:
@@ -163,7 +166,7 @@ class InlineLog(_Batches):
     """``LogFeed`` called in the loop's process (module docstring)."""
 
     def __init__(self, feed: LogFeed) -> None:
-        super().__init__()
+        super().__init__(feed.sw.rows.position.shape[0] - 1)
         self.feed = feed
         self.writer_cpu_s = 0.0  # no process of its own: its CPU is the runner's
 
@@ -193,7 +196,7 @@ class ProcessLog(_Batches):
     ``shared_zeros`` arrays and the log file is open; nothing of the feed is used in this process after."""
 
     def __init__(self, feed: LogFeed) -> None:
-        super().__init__()
+        super().__init__(feed.sw.rows.position.shape[0] - 1)
         self.path = feed.sw.writer.path
         self.writer_cpu_s = 0.0
         cmd_r, cmd_w = os.pipe()
@@ -365,5 +368,5 @@ def open_log(feed: LogFeed, in_process: bool) -> InlineLog | ProcessLog:
     return ProcessLog(feed)
 
 
-__all__ = ["SHIP_STEPS", "InlineLog", "LogFeed", "LogWriterError", "ProcessLog", "open_log", "shared_zeros",
-           "writer_process_possible"]
+__all__ = ["SHIP_STEPS", "TAIL_SHIP_STEPS", "InlineLog", "LogFeed", "LogWriterError", "ProcessLog", "open_log",
+           "shared_zeros", "writer_process_possible"]

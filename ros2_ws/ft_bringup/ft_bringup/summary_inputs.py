@@ -50,7 +50,7 @@ class SummaryInputs:
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
-        np.savez_compressed(buf, format_version=np.array(FORMAT_VERSION), path_time_s=self.path_time_s,
+        np.savez(buf, format_version=np.array(FORMAT_VERSION), path_time_s=self.path_time_s,
                             path_pose=self.path_pose, twin_rows=np.array(self.twin_rows),
                             twin_steps=self.twin_steps, twin_effort=self.twin_effort,
                             scenario_sha256=np.array(self.scenario_sha256))
