@@ -91,8 +91,8 @@ class LogFeed:
         self.view = view
         self.initial_mode = initial_mode
         self.next_step = 0
-        rows = step_writer.rows
-        self._n = rows.position.shape[1]
+        self._n = step_writer.rows.position.shape[1]
+        self.last_step = step_writer.rows.position.shape[0] - 1  # the run's last step (row k = step k)
 
     def write_steps(self, last: int, extras: dict[int, Extras]) -> None:
         """Write the steps from ``next_step`` to ``last`` (their rows complete), ``extras`` by step."""
@@ -136,8 +136,8 @@ class LogFeed:
 class _Batches:
     """What both transports share: the extras of the steps not yet handed over, the last complete step."""
 
-    def __init__(self, last_step: int) -> None:
-        self._last_step = last_step  # the run's last step (its rows' count - 1)
+    def __init__(self, feed: LogFeed) -> None:
+        self._last_step = feed.last_step
         self._extras: dict[int, Extras] = {}
         self._done = -1
         self._handed = -1
@@ -166,7 +166,7 @@ class InlineLog(_Batches):
     """``LogFeed`` called in the loop's process (module docstring)."""
 
     def __init__(self, feed: LogFeed) -> None:
-        super().__init__(feed.sw.rows.position.shape[0] - 1)
+        super().__init__(feed)
         self.feed = feed
         self.writer_cpu_s = 0.0  # no process of its own: its CPU is the runner's
 
@@ -196,7 +196,7 @@ class ProcessLog(_Batches):
     ``shared_zeros`` arrays and the log file is open; nothing of the feed is used in this process after."""
 
     def __init__(self, feed: LogFeed) -> None:
-        super().__init__(feed.sw.rows.position.shape[0] - 1)
+        super().__init__(feed)
         self.path = feed.sw.writer.path
         self.writer_cpu_s = 0.0
         cmd_r, cmd_w = os.pipe()
