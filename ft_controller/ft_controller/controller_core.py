@@ -62,6 +62,7 @@ class ControllerCore:
         self.torque_limits = None if torque_limits is None else np.asarray(torque_limits, dtype=float)
         self.saturated_steps = 0
         self._signature: tuple | None = None
+        self._signature_of: tuple = (None, None)  # the plan and stage ``_signature`` was last checked for
         self.integral_resets: list[int] = []
         # per mode (failed, active, weights) and gains object: what compute derives from them (_plan)
         self._plan_key: tuple | None = None
@@ -73,6 +74,8 @@ class ControllerCore:
         plan = self._plan
         if plan is not None and mode.failed is plan.arrays[0] and mode.active is plan.arrays[1] and (
                 mode.weights is plan.arrays[2]):  # the arrays the plan was made from (a mode's never change)
+            if plan.gains is self.gains and plan.torque_limits is self.torque_limits:
+                return plan
             key = self._plan_key
         else:
             key = (mode.failed.tobytes(), mode.active.tobytes(), mode.weights.tobytes())
@@ -94,12 +97,15 @@ class ControllerCore:
         plan = self._plan_for(mode)
         failed, controlled = plan.failed, plan.controlled
         locked = {j: float(q[j]) for j in plan.failed_list} if self.locks_failed_joints and plan.failed_list else {}
-        signature = (controlled, plan.locked_joints, int(mode.stage))
-        if signature != self._signature:
-            if self.reset_integral_on_switch and self._signature is not None:
-                self.integral[:] = 0.0
-                self.integral_resets.append(sample.step)
-            self._signature = signature
+        stage = mode.stage
+        if plan is not self._signature_of[0] or stage is not self._signature_of[1]:  # else the same signature
+            signature = (controlled, plan.locked_joints, int(stage))
+            if signature != self._signature:
+                if self.reset_integral_on_switch and self._signature is not None:
+                    self.integral[:] = 0.0
+                    self.integral_resets.append(sample.step)
+                self._signature = signature
+            self._signature_of = (plan, stage)
         idx, kv, kp, ki, dt = plan.idx, plan.kv, plan.kp, plan.ki, plan.dt
         if idx is None:  # every joint controlled: the same numbers without the gathers
             e = desired.position - q
@@ -139,6 +145,7 @@ class ControllerCore:
         q, qd = sample.position, sample.velocity
         passive = int(np.flatnonzero(mode.failed & ~mode.brake)[0])
         self._signature = ("reposition",)  # the next stage resets the integral (and records it)
+        self._signature_of = (None, None)
         self.integral[:] = 0.0
         m, h = self.model.controlled_dynamics(q, qd, tuple(range(self.n)), {})
         tau = steering_command(m, h, passive, q, qd, desired.position, desired.velocity, desired.acceleration,

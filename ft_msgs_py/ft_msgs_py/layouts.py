@@ -186,6 +186,9 @@ class DesiredState:
     ee_pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
     ee_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     ee_acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: ``to_array()``'s values where the planner made them with the record (its nominal blocks), else
+    #: None; not an argument (``dataclasses.replace`` leaves it None), not compared
+    flat: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def to_list(self) -> list[float]:
         """The values of ``desired_layout(n)`` in its order, as Python numbers (``controlled`` as bools)."""

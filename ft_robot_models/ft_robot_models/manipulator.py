@@ -77,8 +77,7 @@ class SerialManipulator:
 
     def _full_dynamics(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``controlled_dynamics`` with nothing locked (the same numbers as with the gathers)."""
-        m = self.dynamics.mass_matrix(q)
-        h = self.dynamics.bias(q, qd)
+        m, h = self.dynamics.mass_matrix_and_bias(q, qd)
         if self._viscous is not None:
             h = h + self._viscous * qd
         if self._coulomb is not None:

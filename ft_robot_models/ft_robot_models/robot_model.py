@@ -53,6 +53,11 @@ class RobotDynamics:
         """Joint-space inertia matrix M(q), symmetric (n, n)."""
         return pin.crba(self.model, self.data, q)
 
+    def mass_matrix_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``mass_matrix(q)`` and ``bias(q, qd)``, in that order, in one call."""
+        model, data = self.model, self.data
+        return pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, qd)
+
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """C(q, qd) qd + G(q) [N m]."""
         return pin.nonLinearEffects(self.model, self.data, q, qd)

@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-Accel = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Accel = Callable[..., np.ndarray]
 
 _STEP_VECTORS: dict[tuple[int, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -27,22 +27,23 @@ def _step_vectors(n: int, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return out
 
 
-def rk4_second_order(accel: Accel, q: np.ndarray, qd: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+def rk4_second_order(accel: Accel, q: np.ndarray, qd: np.ndarray, h: float, *held: object) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of length ``h`` [s] from (q, qd); returns new (q, qd) arrays.
 
-    ``accel(q, qd)`` is called four times, in stage order, with the stage states
-    (q, qd), (q + h/2 qd, qd + h/2 a1), (q + h/2 v2, qd + h/2 a2), (q + h v3, qd + h a3); it must
-    return a fresh array each call (it is kept until the step ends). The result is
+    ``accel(q, qd, *held)`` is called four times, in stage order, with the stage states
+    (q, qd), (q + h/2 qd, qd + h/2 a1), (q + h/2 v2, qd + h/2 a2), (q + h v3, qd + h a3) (``held``: inputs
+    held over the step, passed on unchanged); it must return a fresh array each call (it is kept until
+    the step ends). The result is
     q + h/6 (qd + 2 (v2 + v3) + v4), qd + h/6 (a1 + 2 (a2 + a3) + a4), in that order (2 x as x + x).
     """
     c2, c1, c6 = _step_vectors(q.shape[0], h)
-    a1 = accel(q, qd)
+    a1 = accel(q, qd, *held)
     v2 = qd + c2 * a1
-    a2 = accel(q + c2 * qd, v2)
+    a2 = accel(q + c2 * qd, v2, *held)
     v3 = qd + c2 * a2
-    a3 = accel(q + c2 * v2, v3)
+    a3 = accel(q + c2 * v2, v3, *held)
     v4 = qd + c1 * a3
-    a4 = accel(q + c1 * v3, v4)
+    a4 = accel(q + c1 * v3, v4, *held)
     v = v2 + v3
     a = a2 + a3
     return q + c6 * (qd + (v + v) + v4), qd + c6 * (a1 + (a + a) + a4)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -140,6 +141,7 @@ class SerialPlant:
                 self._reduced[key] = active
         self._model = active.model
         self._data = active.data
+        self._aba = partial(pin.aba, active.model, active.data)
 
     def _lock(self, joints: np.ndarray, event_step: int) -> None:
         new_locked = self.locked.copy()
@@ -173,34 +175,36 @@ class SerialPlant:
             self._set_active()
 
     # --- stepping -----------------------------------------------------------------------
-    def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray, *, checked: bool = False) -> None:
-        """Advance one control period with torque ``tau_cmd`` [N m] held and brakes ``brake_cmd`` (bool).
+    def step(self, tau_cmd: np.ndarray, brake_cmd: np.ndarray | None, *, checked: bool = False) -> None:
+        """Advance one control period with torque ``tau_cmd`` [N m] held and brakes ``brake_cmd`` (bool;
+        None: no brake commanded).
 
         A brake acts only on an unlocked joint whose actuator is FAILED or PARTIAL; on a healthy
         joint the command is ignored. Raises ValueError on a wrong shape or a non-finite torque, and
         ``plant_guard.PlantDiverged`` (state unchanged) if the step would make the state non-finite
         or a joint faster than ``max_speed_rad_s``. ``checked``: ``tau_cmd`` is a float array of n
-        finite values already (the simulator core checks every command), not checked again.
+        finite values and ``brake_cmd`` None or a bool array of n values already (the simulator core
+        checks every command; a mode's masks are n bools), not checked again.
         """
         n = self.n
         if checked:
-            tau = tau_cmd
+            tau, bcmd = tau_cmd, brake_cmd
         else:
             tau = np.asarray(tau_cmd, dtype=float)
             if tau.shape != (n,):
                 raise ValueError(f"tau_cmd must have shape ({n},), got {tau.shape}")
             if not all_finite(tau):
                 raise ValueError(f"tau_cmd must be finite, got {tau}")
-        bcmd = np.asarray(brake_cmd, dtype=bool)
-        if bcmd.shape != (n,):
-            raise ValueError(f"brake_cmd must have shape ({n},), got {bcmd.shape}")
+            bcmd = None if brake_cmd is None else np.asarray(brake_cmd, dtype=bool)
+            if bcmd is not None and bcmd.shape != (n,):
+                raise ValueError(f"brake_cmd must have shape ({n},), got {bcmd.shape}")
         k = self.step_index
         if k in self._onsets:
             for j in self._onsets[k]:
                 self.events.append((k, "fault_onset", j))
         applied = self.actuators.deliver_checked(tau, k)
         any_brake = False
-        if any(bcmd.tolist()):
+        if bcmd is not None and any(bcmd.tolist()):
             braked = bcmd & (self.actuators.health(k) != _HEALTHY) & ~self.locked
             for j in np.flatnonzero(braked & ~self.braked):
                 self.events.append((k, "brake_engaged", int(j)))
@@ -216,7 +220,7 @@ class SerialPlant:
         self.applied_torque = applied
         qd_start = self.qd.copy() if any_brake else self.qd
         self.brake_torque = np.zeros(n) if any_brake else self._no_brake_torque  # the same: read-only
-        if self._free.size:
+        if self._all_free or self._free.size:
             self._integrate(applied, braked, any_brake)
         self.step_index = k + 1
         if any_brake:
@@ -238,12 +242,9 @@ class SerialPlant:
         has_visc, has_coul = self._has_visc, self._has_coul
         h = self.dt_s / self.substeps
         if not (has_visc or has_coul or any_brake):
-
-            def accel(qs: np.ndarray, vs: np.ndarray) -> np.ndarray:
-                return aba(model, data, qs, vs, tau)
-
+            accel = self._aba  # aba(model, data, q, qd, tau): tau held as the last argument
             for _ in range(self.substeps):
-                q, qd = rk4_second_order(accel, q, qd, h)
+                q, qd = rk4_second_order(accel, q, qd, h, tau)
         else:
             brake = self.brake
             stages: list[np.ndarray] = []

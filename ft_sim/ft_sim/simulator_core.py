@@ -48,6 +48,19 @@ class SimulatorCore:
         self._events: list[dict[str, Any]] = []
         self._plant_events_seen = 0
         self._frozen_effort = np.zeros(self.n)
+        self._shape = (self.n,)
+        # a mode's arrays never change once the supervisor returned it (``SupervisorOutput``): whether its
+        # brake and lock masks have a joint set is looked at once per array
+        self._brake_seen: np.ndarray | None = None
+        self._brake_any = False
+        self._lock_seen: np.ndarray | None = None
+        self._lock_any = False
+        # the truth's health changes only at a fault's onset step and with a plant event (a lock, a
+        # release): kept, read-only, from one step to the next while neither happens
+        self._onset_steps = {k for k, _ in plant.actuators.onset_steps()}
+        self._health: np.ndarray | None = None
+        self._health_step = -2
+        self._health_events = -1
 
     @property
     def time_s(self) -> float:
@@ -60,7 +73,15 @@ class SimulatorCore:
         return JointSample(self.step_index, self.time_s, q, qd, effort.copy())
 
     def truth(self) -> FaultTruth:
-        return FaultTruth(self.step_index, self.plant.health().astype(int, copy=False))  # health(): a new array
+        """The actuators' ground truth now; its health array is read-only (shared by the steps over which
+        it does not change)."""
+        k, events = self.step_index, len(self.plant.events)
+        if not (k == self._health_step + 1 and events == self._health_events and k not in self._onset_steps):
+            health = self.plant.health().astype(int, copy=False)  # health(): a new array
+            health.flags.writeable = False
+            self._health, self._health_events = health, events
+        self._health_step = k
+        return FaultTruth(k, self._health)
 
     def ee_pose(self) -> np.ndarray:
         """True end-effector pose (x, y, phi) in the world frame."""
@@ -106,7 +127,7 @@ class SimulatorCore:
     def step(self, tau_cmd: np.ndarray, mode: SupervisorOutput) -> None:
         """Integrate [t_k, t_{k+1}) with command k under mode k-1."""
         tau = np.asarray(tau_cmd, dtype=float)
-        if not self.safe_stopped and (tau.shape != (self.n,) or not all_finite(tau)):
+        if not self.safe_stopped and (tau.shape != self._shape or not all_finite(tau)):
             self._events.append(self._event_dict(self.step_index, Event.INVALID_COMMAND.name,
                                                  command=[repr(float(x)) for x in np.ravel(tau)[: self.n]]))
             self.safe_stop(f"invalid torque command at step {self.step_index}: {np.ravel(tau).tolist()}")
@@ -115,18 +136,24 @@ class SimulatorCore:
         if self.safe_stopped:
             self.step_index += 1
             return
+        brake, lock = mode.brake, mode.lock
+        if brake is not self._brake_seen:
+            self._brake_seen, self._brake_any = brake, any(brake.tolist())
+        if lock is not self._lock_seen:
+            self._lock_seen, self._lock_any = lock, any(lock.tolist())
         if any(self.plant.locked.tolist()):
-            released = self.plant.locked & ~mode.brake & ~mode.lock
+            released = self.plant.locked & ~brake & ~lock
             for j in np.flatnonzero(released):  # repositioning: the supervisor released a locked joint's brake
                 self.plant.release(int(j))
-        for j in np.flatnonzero(mode.lock & ~self.plant.locked) if any(mode.lock.tolist()) else ():
+        for j in np.flatnonzero(lock & ~self.plant.locked) if self._lock_any else ():
             speed = float(abs(self.plant.qd[j]))
             self.plant.force_lock(int(j))
             if speed > 0.0:
                 self._events.append(self._event_dict(self.step_index, "FORCED_LOCK",
                                                      joint=self.joint_names[j], speed_rad_s=speed))
         try:
-            self.plant.step(tau, mode.brake, checked=True)  # tau: n finite floats, checked above
+            # tau: n finite floats, checked above; the mode's brake mask n bools (None: no joint braked)
+            self.plant.step(tau, brake if self._brake_any else None, checked=True)
         except PlantDiverged as exc:  # the plant kept the state before the step
             joint = self.joint_names[exc.joint] if exc.joint >= 0 else None
             self._events.append(self._event_dict(self.step_index, "PLANT_DIVERGED", joint=joint,

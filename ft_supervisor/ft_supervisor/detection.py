@@ -60,12 +60,16 @@ class LatencyDetector:
         self._onset: dict[int, tuple[int, str]] = {}
         self._reported: set[int] = set()
         self.n = n
+        self._health_seen: np.ndarray | None = None
 
     def update(self, sample: JointSample, truth: FaultTruth | None, tau_prev: np.ndarray) -> list[Detection]:
         if truth is None:
             raise ValueError("LatencyDetector reads the fault truth: it was not given one")
-        if len(self._onset) < self.n:
-            for j, h in enumerate(truth.health.tolist()):
+        health = truth.health
+        if len(self._onset) < self.n and health is not self._health_seen:
+            # a read-only health array seen once holds nothing new (the simulator shares it while it holds)
+            self._health_seen = None if health.flags.writeable else health
+            for j, h in enumerate(health.tolist()):
                 if j in self._onset or h == _HEALTHY:
                     continue
                 if h in _FULL:

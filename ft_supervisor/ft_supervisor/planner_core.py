@@ -66,7 +66,8 @@ class PlannerCore:
         self._cycle: Cycle | None = None
         self.track = track  # strategy track: stage II ends when the brake holds (track_recovery)
         self._track_ik: np.ndarray | None = None
-        self._ahead = getattr(kinematics, "ahead", None)  # NominalAhead rows, where the kinematics has them
+        # NominalAhead rows (and their flat desired rows), where the kinematics has them
+        self._ahead = getattr(kinematics, "ahead_and_flat", None)
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
@@ -91,9 +92,11 @@ class PlannerCore:
         if mode.detected_step < 0:
             tau = t - mode.path_time_offset_s
             if self._ahead is not None:  # the nominal motion and path evaluated in blocks (same numbers)
-                q, qd, qdd, pose, vel, acc = self._ahead(step, self.dt_s, mode.path_time_offset_s)
+                q, qd, qdd, pose, vel, acc, flat = self._ahead(step, self.dt_s, mode.path_time_offset_s, controlled)
                 self._last = q
-                return DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)
+                out = DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)
+                out.flat = flat  # the block's flat row of this step: its to_array()
+                return out
             q, qd, qdd = self.kin.nominal(tau)
             self._last = q
             return self._out(step, q, qd, qdd, controlled, tau)

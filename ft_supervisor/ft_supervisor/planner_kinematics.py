@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ft_msgs_py.layouts import SupervisorOutput
+from ft_msgs_py.layouts import SupervisorOutput, desired_layout
 from ft_robot_models.planar_kinematics import LockedChain, PlanarChain
 from ft_robot_models.robots import nominal_endpoints
 from ft_scenario.model import Scenario
@@ -92,23 +92,45 @@ class NominalAhead:
         self._steps = steps
         self._start = self._end = 0
         self._key: tuple[float, float] | None = None
-        self._rows: list[NominalRow] = []
+        self._controlled = b""
+        self._rows: list[tuple[np.ndarray, ...]] = []
 
     def row(self, step: int, dt_s: float, offset_s: float) -> NominalRow:
+        return self.row_and_flat(step, dt_s, offset_s)[:6]
+
+    def row_and_flat(self, step: int, dt_s: float, offset_s: float,
+                     controlled: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """``row`` and, seventh, the step's flat ``desired_layout(n)`` row (read-only): the step, the six
+        vectors, the path time and ``controlled`` (bool (n,), None: zeros) in their places, i.e. the
+        ``DesiredState.to_array()`` of the planner's nominal phase. Another ``controlled`` than the
+        block's starts a new block (the rows handed out never change)."""
         key = (dt_s, offset_s)
-        if not (self._start <= step < self._end and key == self._key):
+        mask = b"" if controlled is None else controlled.tobytes()
+        if not (self._start <= step < self._end and key == self._key and mask == self._controlled):
             count = self._steps if step == self._end and key == self._key else min(8, self._steps)
-            self._fill(step, count, dt_s, offset_s)
+            self._fill(step, count, dt_s, offset_s, controlled)
         return self._rows[step - self._start]
 
-    def _fill(self, step: int, count: int, dt_s: float, offset_s: float) -> None:
-        tau = np.arange(step, step + count) * dt_s - offset_s  # as step * dt - offset on floats
+    def _fill(self, step: int, count: int, dt_s: float, offset_s: float, controlled: np.ndarray | None) -> None:
+        steps = np.arange(step, step + count)
+        tau = steps * dt_s - offset_s  # as step * dt - offset on floats
         blocks = [*self._nominal.evaluate_many(tau)]
         blocks += self._chain.ee_derivatives_many(*blocks)
-        for b in blocks:
+        n = blocks[0].shape[1]
+        flat = np.zeros((count, desired_layout(n).size))  # the layout's order: step, q, qd, qdd, controlled, ...
+        flat[:, 0] = steps
+        for i, b in enumerate(blocks[:3]):
+            flat[:, 1 + i * n:1 + (i + 1) * n] = b
+        if controlled is not None:
+            flat[:, 1 + 3 * n:1 + 4 * n] = controlled
+        flat[:, 1 + 4 * n] = tau
+        for i, b in enumerate(blocks[3:]):
+            flat[:, 2 + 4 * n + 3 * i:5 + 4 * n + 3 * i] = b
+        for b in (*blocks, flat):
             b.flags.writeable = False  # shared rows: read them, do not modify them
-        self._rows = list(zip(*blocks, strict=True))
+        self._rows = list(zip(*blocks, flat, strict=True))
         self._start, self._end, self._key = step, step + count, (dt_s, offset_s)
+        self._controlled = b"" if controlled is None else controlled.tobytes()
 
 
 class SerialPlannerKinematics:
@@ -146,6 +168,11 @@ class SerialPlannerKinematics:
         phase), bit for bit, from a block of ``AHEAD_STEPS`` consecutive steps evaluated at once
         (``NominalAhead``)."""
         return self._ahead.row(step, dt_s, offset_s)
+
+    def ahead_and_flat(self, step: int, dt_s: float, offset_s: float,
+                       controlled: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``ahead`` and the step's flat desired row with ``controlled`` (``NominalAhead.row_and_flat``)."""
+        return self._ahead.row_and_flat(step, dt_s, offset_s, controlled)
 
     def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
         return {j: float(q[j]) for j in mode.failed.nonzero()[0].tolist()}

@@ -79,6 +79,7 @@ class SupervisorCore:
         self.detections: list[Detection] = []
         self._diag_key: tuple | None = None
         self._diag_arrays: tuple = ()
+        self._diag_stage: Any = None
         #: whether the last ``update``'s mode is the one before it but for its step: then it shares that
         #: mode's arrays (``failed`` ... ``weights``; a mode's arrays are never changed once it is returned)
         self.mode_unchanged = False
@@ -104,8 +105,12 @@ class SupervisorCore:
         stage or an actuator's health changes."""
         # health_from_mode is a function of these three masks: compare them, not the health vector (the
         # same array objects as at the last call: the same masks, ``mode_unchanged``)
-        arrays = (mode.failed, mode.lock, mode.weights)
         old = self._diag_arrays
+        if old and mode.failed is old[0] and mode.lock is old[1] and mode.weights is old[2] and (
+                mode.stage is self._diag_stage):  # the key of the last call
+            return mode.step % period_steps == 0
+        self._diag_stage = mode.stage
+        arrays = (mode.failed, mode.lock, mode.weights)
         if old and arrays[0] is old[0] and arrays[1] is old[1] and arrays[2] is old[2]:
             key = (int(mode.stage), *self._diag_key[1:])
         else:

@@ -142,7 +142,8 @@ def simulate(scenario: Scenario, log_path: str | Path | None = None,
             else:
                 out_m[k] = mode.to_list()
             if k < steps:
-                out_d[k + 1] = desired_next.to_list()
+                flat = desired_next.flat  # the planner's own flat row where it has one (the same values)
+                out_d[k + 1] = desired_next.to_list() if flat is None else flat
             events = sim.pop_events() + sup.pop_events()
             if events:
                 events_all.extend(_as_logged(e) for e in events)
