@@ -27,7 +27,8 @@ def _step_vectors(n: int, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return out
 
 
-def rk4_second_order(accel: Accel, q: np.ndarray, qd: np.ndarray, h: float, *held: object) -> tuple[np.ndarray, np.ndarray]:
+def rk4_second_order(accel: Accel, q: np.ndarray, qd: np.ndarray, h: float,
+                     *held: object) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of length ``h`` [s] from (q, qd); returns new (q, qd) arrays.
 
     ``accel(q, qd, *held)`` is called four times, in stage order, with the stage states
