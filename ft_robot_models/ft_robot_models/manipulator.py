@@ -60,6 +60,8 @@ class SerialManipulator:
         if not locked:  # the healthy arm: every joint free, the full model, no gathers
             if tuple(controlled) != self._all:
                 raise ValueError(f"serial robot: controlled joints {controlled} must be the free joints {self._all}")
+            if self._viscous is None and self._coulomb is None:  # ``_full_dynamics`` without friction
+                return self.dynamics.mass_matrix_and_bias(q, qd)
             return self._full_dynamics(q, qd)
         free = tuple(i for i in range(self.n) if i not in locked)
         if tuple(controlled) != free:

@@ -83,6 +83,9 @@ class ActuatorBank:
         self._sorted = [self.faults[i] for i in order]
         self._steps = [f.onset_step(self.dt_s) for f in self._sorted]
         self._cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, bool]] = {}
+        # the steps [lo, hi) of the last state looked up (no onset between them), and that state
+        self._range = (0, 0)
+        self._range_state: tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None = None
 
     def onset_steps(self) -> list[tuple[int, int]]:
         """(onset step, joint) of every fault, by onset step."""
@@ -121,7 +124,15 @@ class ActuatorBank:
 
     def deliver_checked(self, tau: np.ndarray, step: int) -> np.ndarray:
         """``deliver`` of a float array of shape (n,) its caller has checked (the plants)."""
-        eff, lim, _, passthrough = self._state(step)
+        lo, hi = self._range
+        if lo <= step < hi:  # the same faults act as at the last step looked up
+            eff, lim, _, passthrough = self._range_state
+        else:
+            eff, lim, _, passthrough = self._state(step)
+            count = bisect.bisect_right(self._steps, step)
+            self._range = (self._steps[count - 1] if count else -math.inf,
+                           self._steps[count] if count < len(self._steps) else math.inf)
+            self._range_state = self._cache[count]
         if passthrough:
             return tau.copy()
         out = eff * tau

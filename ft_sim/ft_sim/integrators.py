@@ -37,7 +37,8 @@ def rk4_second_order(accel: Accel, q: np.ndarray, qd: np.ndarray, h: float,
     the step ends). The result is
     q + h/6 (qd + 2 (v2 + v3) + v4), qd + h/6 (a1 + 2 (a2 + a3) + a4), in that order (2 x as x + x).
     """
-    c2, c1, c6 = _step_vectors(q.shape[0], h)
+    vectors = _STEP_VECTORS.get((q.shape[0], h))
+    c2, c1, c6 = vectors if vectors is not None else _step_vectors(q.shape[0], h)
     a1 = accel(q, qd, *held)
     v2 = qd + c2 * a1
     a2 = accel(q + c2 * qd, v2, *held)

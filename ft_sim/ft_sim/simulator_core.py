@@ -70,7 +70,8 @@ class SimulatorCore:
         qd_true = np.zeros(self.n) if self.safe_stopped else self.plant.qd
         q, qd = self.sensor.measure(self.plant.q, qd_true)
         effort = self._frozen_effort if self.safe_stopped else self.plant.applied_torque
-        return JointSample(self.step_index, self.time_s, q, qd, effort.copy())
+        k = self.step_index
+        return JointSample(k, k * self.dt_s, q, qd, effort.copy())
 
     def truth(self) -> FaultTruth:
         """The actuators' ground truth now; its health array is read-only (shared by the steps over which

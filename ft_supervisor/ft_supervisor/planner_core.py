@@ -67,7 +67,8 @@ class PlannerCore:
         self.track = track  # strategy track: stage II ends when the brake holds (track_recovery)
         self._track_ik: np.ndarray | None = None
         # NominalAhead rows (and their flat desired rows), where the kinematics has them
-        self._ahead = getattr(kinematics, "ahead_and_flat", None)
+        ahead = getattr(kinematics, "nominal_ahead", None)
+        self._ahead = None if ahead is None else ahead.row_and_flat
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""

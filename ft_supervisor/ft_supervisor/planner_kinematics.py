@@ -147,6 +147,7 @@ class SerialPlannerKinematics:
         self._motion_tau = float("nan")
         self._motion: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._ahead = NominalAhead(nominal, chain)
+        self.nominal_ahead = self._ahead  # the planner's nominal phase reads its rows (``ahead``)
 
     def _joint_motion(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The nominal (q, qd, qdd) at ``tau``, kept for the last tau (the planner asks ``nominal`` and
@@ -169,10 +170,6 @@ class SerialPlannerKinematics:
         (``NominalAhead``)."""
         return self._ahead.row(step, dt_s, offset_s)
 
-    def ahead_and_flat(self, step: int, dt_s: float, offset_s: float,
-                       controlled: np.ndarray) -> tuple[np.ndarray, ...]:
-        """``ahead`` and the step's flat desired row with ``controlled`` (``NominalAhead.row_and_flat``)."""
-        return self._ahead.row_and_flat(step, dt_s, offset_s, controlled)
 
     def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
         return {j: float(q[j]) for j in mode.failed.nonzero()[0].tolist()}
