@@ -131,6 +131,7 @@ class SerialPlant:
         # friction on the free joints (fixed per locked set): which terms the integration needs
         self._has_visc = bool(self.viscous_friction[self._free].any())
         self._has_coul = bool(self.coulomb_friction[self._free].any())
+        self._plain = self._all_free and not (self._has_visc or self._has_coul)
         if self._all_free:
             active = self.dynamics
         else:
@@ -220,7 +221,13 @@ class SerialPlant:
         self.applied_torque = applied
         qd_start = self.qd.copy() if any_brake else self.qd
         self.brake_torque = np.zeros(n) if any_brake else self._no_brake_torque  # the same: read-only
-        if self._all_free or self._free.size:
+        if self._plain and not any_brake:  # every joint free, no friction, no brake: ``_integrate``'s first case
+            q, qd, h, accel = self.q, self.qd, self.dt_s / self.substeps, self._aba
+            for _ in range(self.substeps):
+                q, qd = rk4_second_order(accel, q, qd, h, applied)
+            check_new_state(q, qd, k, self.joint_names, self.max_speed_rad_s)
+            self.q, self.qd = q, qd
+        elif self._free.size:
             self._integrate(applied, braked, any_brake)
         self.step_index = k + 1
         if any_brake:

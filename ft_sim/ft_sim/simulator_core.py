@@ -16,6 +16,7 @@ goes to the same safe stop, the reason naming step, joint and speed.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict
 from typing import Any
 
@@ -128,7 +129,9 @@ class SimulatorCore:
     def step(self, tau_cmd: np.ndarray, mode: SupervisorOutput) -> None:
         """Integrate [t_k, t_{k+1}) with command k under mode k-1."""
         tau = np.asarray(tau_cmd, dtype=float)
-        if not self.safe_stopped and (tau.shape != self._shape or not all_finite(tau)):
+        # all_finite(tau), its finite sum first
+        if not self.safe_stopped and (tau.shape != self._shape or not (
+                math.isfinite(sum(tau.tolist())) or all_finite(tau))):
             self._events.append(self._event_dict(self.step_index, Event.INVALID_COMMAND.name,
                                                  command=[repr(float(x)) for x in np.ravel(tau)[: self.n]]))
             self.safe_stop(f"invalid torque command at step {self.step_index}: {np.ravel(tau).tolist()}")

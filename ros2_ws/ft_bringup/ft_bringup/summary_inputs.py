@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import io
 import zipfile
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -100,30 +99,47 @@ def shock_window(time_s: np.ndarray, timeline: list[dict[str, Any]], rows: int) 
     return window
 
 
-def path_poses(scenario: Scenario, times: np.ndarray,
-               planned: Mapping[float, np.ndarray] | None = None) -> np.ndarray:
+@dataclass(frozen=True)
+class PlannedPoses:
+    """The distinct path times of a run's desired rows that carry one (finite path time and pose),
+    sorted [s], and the pose of the last such row at each (x, y [m], phi [rad]; shape (m, 3))."""
+
+    times: np.ndarray
+    poses: np.ndarray
+
+
+def path_poses(scenario: Scenario, times: np.ndarray, planned: PlannedPoses | None = None) -> np.ndarray:
     """The original path's pose at each of ``times`` (the planner's ``path``), shape (len, 3); a time
     in ``planned`` (``planned_poses``: what the planner computed during the run, the same ``path``)
     is taken from there, and the planner is built only for the others."""
-    planned = planned or {}
-    values = times.tolist()
-    missing = [x for x in values if x not in planned]
-    if missing:
+    values = np.asarray(times, dtype=float).reshape(-1)
+    out = np.empty((values.size, 3))
+    found = np.zeros(values.size, dtype=bool)
+    if planned is not None and planned.times.size:
+        at = np.minimum(np.searchsorted(planned.times, values), planned.times.size - 1)
+        found = planned.times[at] == values  # a NaN is never found
+        out[found] = planned.poses[at[found]]
+    if not found.all():
         from ft_supervisor.planner_core import build_planner_core  # noqa: PLC0415 -- Pinocchio only when computed
 
         planner = build_planner_core(scenario)
-        planned = {**planned, **{x: planner.path(x)[0] for x in missing}}
-    return np.array([planned[x] for x in values]).reshape(len(values), 3)
+        for i in np.flatnonzero(~found).tolist():
+            out[i] = planner.path(float(values[i]))[0]
+    return out
 
 
-def planned_poses(rec: RunRecord) -> dict[float, np.ndarray]:
-    """Path time -> path pose of the run's desired rows that carry one (finite path time and pose)."""
+def planned_poses(rec: RunRecord) -> PlannedPoses:
+    """Path time -> path pose of the run's desired rows that carry one (finite path time and pose);
+    of rows with the same path time, the last one's pose."""
     if rec.desired is None:
-        return {}
+        return PlannedPoses(np.zeros(0), np.zeros((0, 3)))
     path_time = rec.desired_field("path_time_s")[:, 0]
     pose = rec.desired_field("ee_pose")
     ok = np.isfinite(path_time) & np.isfinite(pose).all(axis=1)
-    return dict(zip(path_time[ok].tolist(), pose[ok], strict=True))
+    times, pose = path_time[ok], pose[ok]
+    # np.unique's first index (a stable sort) of each time in the reversed rows: its last row
+    distinct, first_reversed = np.unique(times[::-1], return_index=True)
+    return PlannedPoses(distinct, pose[times.size - 1 - first_reversed])
 
 
 def compute(rec: RunRecord, timeline: list[dict[str, Any]], tau: np.ndarray) -> SummaryInputs:
