@@ -77,3 +77,48 @@ def test_nominal_ahead_rows_in_and_out_of_order() -> None:
         q[0] = 1.0
     planner_rows = kin.ahead(42, dt, 0.0)
     assert all(_same(g, w) for g, w in zip(planner_rows, (*kin.nominal(0.042), *kin.path(0.042)), strict=True))
+
+
+def test_the_planners_flat_rows_are_its_desired_states() -> None:
+    """The nominal phase's DesiredState carries its block's flat row: ``to_array()`` bit for bit, with the
+    mode's controlled mask; another mask starts a new block and leaves the rows handed out unchanged."""
+    from ft_supervisor.planner_core import build_planner_core  # noqa: PLC0415
+    from ft_supervisor.supervisor_core import build_supervisor_core  # noqa: PLC0415
+
+    scenario = load_scenario("serial_nominal")
+    planner, mode = build_planner_core(scenario), build_supervisor_core(scenario).initial_mode()
+    sample = build_simulator_core(scenario).sample()
+    kept = []
+    for step in [*range(0, AHEAD_STEPS + 30), 9999, 10000, 10001]:
+        d = planner.desired(step, sample, mode)
+        assert d.flat is not None and not d.flat.flags.writeable
+        assert _same(d.flat, d.to_array()), step
+        kept.append((d, d.to_array()))
+    partial = type(mode)(**{**mode.__dict__, "active": np.array([True, False, True, True])})
+    d = planner.desired(AHEAD_STEPS + 30, sample, partial)
+    assert _same(d.flat, d.to_array()) and d.flat[1 + 3 * 4:1 + 4 * 4].tolist() == [1.0, 0.0, 1.0, 1.0]
+    assert all(_same(old.flat, array) for old, array in kept)
+    from dataclasses import replace  # noqa: PLC0415
+
+    assert replace(d, position=d.position.copy()).flat is None  # a changed record has no flat row
+
+
+def test_the_truths_health_is_shared_until_it_changes() -> None:
+    """``SimulatorCore.truth`` hands out one read-only health array while nothing changes it, and the
+    plant's own ``health()`` at the fault's onset step and after a lock."""
+    scenario = load_scenario("serial_paper_gain1", ["faults.0.time_s=0.005"])
+    sim = build_simulator_core(scenario)
+    from ft_supervisor.supervisor_core import build_supervisor_core  # noqa: PLC0415
+
+    mode = build_supervisor_core(scenario).initial_mode()
+    seen = []
+    for k in range(12):
+        truth = sim.truth()
+        assert not truth.health.flags.writeable and truth.step == k
+        assert truth.health.tolist() == sim.plant.health().tolist(), k
+        seen.append(truth.health)
+        if k == 8:
+            sim.plant.force_lock(2)
+        sim.step(np.zeros(4), mode)
+    # step 5: the onset; step 6: after the onset event (a plant event: looked at again); step 9: the lock
+    assert seen[1] is seen[4] and seen[5] is not seen[4] and seen[6] is seen[8] and seen[9] is not seen[8]

@@ -153,3 +153,36 @@ def test_inputs_round_trip_and_refuse_other_content() -> None:
     wrong = summary_inputs.SummaryInputs(np.array([0.0]), np.zeros((2, 3)), 1, np.array([0]), np.zeros((1, 4)))
     with pytest.raises(ValueError, match="shape"):
         summary_inputs.SummaryInputs.from_bytes(wrong.to_bytes())
+
+
+def test_planned_poses_take_the_last_row_of_each_path_time() -> None:
+    """``planned_poses`` and ``path_poses`` as the path-time dict they replace: of the rows with a path
+    time (finite time and pose), the last one's pose for each time (0.0 and -0.0 one time), the
+    planner.s path for a time no row has."""
+    from types import SimpleNamespace  # noqa: PLC0415
+
+    from ft_msgs_py.layouts import desired_layout  # noqa: PLC0415
+    from ft_scenario.scenario import load_scenario  # noqa: PLC0415
+    from ft_supervisor.planner_core import build_planner_core  # noqa: PLC0415
+
+    rng = np.random.default_rng(11)
+    times = np.array([0.5, 0.1, -0.0, 0.5, np.nan, 0.0, 0.1, 0.3, 0.3])
+    poses = rng.normal(size=(times.size, 3))
+    poses[7, 1] = np.nan  # no pose: not a planned row
+    fields = desired_layout(4).slices()
+    rows = np.zeros((times.size, desired_layout(4).size))
+    rows[:, fields["path_time_s"]] = times[:, None]
+    rows[:, fields["ee_pose"]] = poses
+    rec = SimpleNamespace(desired=rows, desired_field=lambda name: rows[:, fields[name]])
+    want: dict[float, np.ndarray] = {}
+    for t, p in zip(times.tolist(), poses, strict=True):
+        if np.isfinite(t) and np.isfinite(p).all():
+            want[t] = p
+    planned = summary_inputs.planned_poses(rec)
+    scenario = load_scenario("serial_nominal")
+    ask = np.array([0.0, 0.1, 0.3, 0.5, 0.7])
+    got = summary_inputs.path_poses(scenario, ask, planned)
+    planner = build_planner_core(scenario)
+    for i, t in enumerate(ask.tolist()):
+        expect = want[t] if t in want else planner.path(t)[0]
+        assert np.array_equal(got[i], expect, equal_nan=True), t
