@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_FLOAT = np.dtype(float)
+
 
 @dataclass(frozen=True)
 class SensorModel:
@@ -50,8 +52,9 @@ class Sensor:
 
     def measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured (q [rad], qd [rad/s]); new arrays, exact copies when the model is exact."""
-        q_m = np.array(q, dtype=float)
-        qd_m = np.array(qd, dtype=float)
+        # float arrays (the plants' states) copied, anything else converted
+        q_m = q.copy() if type(q) is np.ndarray and q.dtype == _FLOAT else np.array(q, dtype=float)
+        qd_m = qd.copy() if type(qd) is np.ndarray and qd.dtype == _FLOAT else np.array(qd, dtype=float)
         if self._exact:
             return q_m, qd_m
         m = self.model

@@ -72,6 +72,7 @@ class SupervisorCore:
         # serial arm: task choice, stretched recovery, repositioning (ft_supervisor.serial_recovery)
         self.serial_stages = serial_stages
         self.partial = partial if partial is not None else PartialFailurePolicy(self.n)
+        self._escalates = bool(np.isfinite(self.partial.limits).any())  # else ``escalations`` finds none
         self.needs_truth = bool(getattr(detector, "needs_truth", True))
         self.mode = SupervisorOutput.initial(self.n, strategy, initial_active)
         self._initial = SupervisorOutput.initial(self.n, strategy, initial_active)
@@ -136,7 +137,8 @@ class SupervisorCore:
         unchanged = True
         if not m.safe_stop:
             detections = self.detector.update(sample, truth, tau_prev)
-            detections += self.partial.escalations(m, tau_prev, k)
+            if self._escalates:  # a compensated joint can reach a torque limit
+                detections += self.partial.escalations(m, tau_prev, k)
             if detections or m.detected_step >= 0:  # the handlers below may change the mode
                 _own_arrays(m)
                 unchanged = False

@@ -141,6 +141,7 @@ class _Batches:
         self._extras: dict[int, Extras] = {}
         self._done = -1
         self._handed = -1
+        self._hand_at = self._next_hand_over()
 
     def step(self, k: int, events: list[dict[str, Any]], diagnostics: Any = None, residual: Any = None,
              desired_next: Any = None) -> None:
@@ -148,14 +149,23 @@ class _Batches:
         if events or diagnostics is not None or residual is not None or desired_next is not None:
             self._extras[k] = (events, diagnostics, residual, desired_next)
         self._done = k
-        if k - self._handed >= (SHIP_STEPS if self._last_step - k >= SHIP_STEPS else TAIL_SHIP_STEPS):
+        if k >= self._hand_at:
             self._hand_over()
+
+    def _next_hand_over(self) -> int:
+        """The first step k after the last handed over at which ``k - handed`` reaches ``SHIP_STEPS``
+        (``TAIL_SHIP_STEPS`` within the run's last ``SHIP_STEPS`` steps)."""
+        k = self._handed + SHIP_STEPS
+        if self._last_step - k >= SHIP_STEPS:
+            return k
+        return min(k, max(self._handed + TAIL_SHIP_STEPS, self._last_step - SHIP_STEPS + 1))
 
     def _take(self) -> tuple[int, dict[int, Extras]] | None:
         if self._done <= self._handed:
             return None
         batch = (self._done, self._extras)
         self._extras, self._handed = {}, self._done
+        self._hand_at = self._next_hand_over()
         return batch
 
     def _hand_over(self) -> None:
