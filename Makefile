@@ -8,7 +8,7 @@ PKG_SOURCES := $(shell find $(PACKAGES) -name setup.py -o -name package.xml 2>/d
 OUT ?= runs/paper
 PYTEST_ARGS ?=
 
-.PHONY: demo test test-fast golden-full fuzz-full soak-full lint bench clean venv
+.PHONY: demo test test-fast golden-full fuzz-full soak-full graph-long lint bench clean venv
 
 venv: $(VENV)/.installed
 
@@ -34,6 +34,12 @@ fuzz-full: venv
 
 soak-full: venv
 	FT_SOAK=full $(BIN)/python -m pytest -q -s tests/integration/test_soak.py
+
+# The graph tests at the paper's failure onset (4.7 s) where the default suite has it earlier with the
+# same stage durations: tests/integration/conftest.py's LONG (about 1.5 min more than those tests alone).
+graph-long: venv
+	FT_GRAPH_LONG=1 $(BIN)/python -m pytest -q -m graph tests/integration/test_graph_flow.py \
+		tests/integration/test_graph_recovery_strategies.py tests/integration/test_graph_determinism.py
 
 # The whole paper report against the golden numbers of main 0da6e10 (tests/golden/; 2 to 4 min).
 golden-full: venv

@@ -40,11 +40,16 @@ SHORT_FAILURE = [
     "recovery.recovery_s=0.1",
 ]
 FAILURE_SCENARIO = "serial_paper_gain1"
-#: The paper's timeline itself (a failure at 4.7 s, detected at 4.9 s, emergency until 5.0 s, the
-#: recovery polynomial until 5.5 s), cut 0.1 s into the degraded stage: 5,600 steps. On the five-bar:
-#: the serial arm's recovery is refused after 200 ms of drift (docs/RESULTS.md), the five-bar's is not.
+#: ``FT_GRAPH_LONG=1`` (``make graph-long``): the graph tests whose failure is at the paper's 4.7 s
+#: (the default suite has it earlier, with the same stage durations: about 1 min less).
+LONG = os.environ.get("FT_GRAPH_LONG") == "1"
+#: The paper's timeline (detected 200 ms after the failure, emergency for 100 ms, the recovery
+#: polynomial for 500 ms), cut 0.1 s into the degraded stage, with the failure at 1.0 s: 1,900 steps
+#: (FT_GRAPH_LONG=1: at the paper's 4.7 s, 5,600 steps). On the five-bar: the serial arm's recovery is
+#: refused after 200 ms of drift (docs/RESULTS.md), the five-bar's is not.
 PAPER_TIMELINE_SCENARIO = "parallel_paper"
-PAPER_UNTIL_DEGRADED = ["run.duration_s=5.6", "faults=[{joint: leg2_phi2, time_s: 4.7, kind: full}]"]
+PAPER_UNTIL_DEGRADED = (["run.duration_s=5.6", "faults=[{joint: leg2_phi2, time_s: 4.7, kind: full}]"] if LONG
+                        else ["run.duration_s=1.9", "faults=[{joint: leg2_phi2, time_s: 1.0, kind: full}]"])
 #: Peer timeout of the graphs that are not about a lost peer: generous, for a loaded 2-core machine.
 RELAXED_PEER_TIMEOUT_S = 5.0
 
@@ -214,4 +219,4 @@ def graph_api() -> Any:
                                  SHORT_FAILURE=SHORT_FAILURE, FAILURE_SCENARIO=FAILURE_SCENARIO,
                                  PAPER_UNTIL_DEGRADED=PAPER_UNTIL_DEGRADED,
                                  PAPER_TIMELINE_SCENARIO=PAPER_TIMELINE_SCENARIO, START_TIMEOUT_S=START_TIMEOUT_S,
-                                 RELAXED_PEER_TIMEOUT_S=RELAXED_PEER_TIMEOUT_S)
+                                 RELAXED_PEER_TIMEOUT_S=RELAXED_PEER_TIMEOUT_S, LONG=LONG)

@@ -15,6 +15,7 @@ import pytest
 
 from ft_bringup import graph_runner, process_tools
 from ft_bringup.bag import decode, read_messages
+from ft_bringup.run_pipeline import write_run_outputs
 from ft_msgs_py import convert
 from ft_msgs_py import foreign as foreign_rule
 from ft_msgs_py import topics as T
@@ -51,6 +52,19 @@ class Intruder:
             self.pub_mode.publish(self.mode)
             self.sent += 2
 
+    def stop_with(self, group: process_tools.ProcessGroup) -> None:
+        """Stop publishing once the simulator has exited: every step of the run had the intruder, and
+        the recorder's drain at shutdown (it waits for ``drain_idle_s`` without a message, at most
+        ``drain_max_s`` = 30 s) is not held open by it."""
+        sim = group.procs[T.SIMULATOR_NODE]
+
+        def watch() -> None:
+            while sim.running() and not self._stop.wait(0.05):
+                pass
+            self._stop.set()
+
+        threading.Thread(target=watch, daemon=True).start()
+
     def close(self) -> None:
         self._stop.set()
         self.thread.join(timeout=2.0)
@@ -66,13 +80,14 @@ def test_foreign_commands_never_reach_the_plant(tmp_path: Path, graph_api: Any, 
     intruder = Intruder(domain_id, scenario)
     intruder.thread.start()
     try:
-        code = graph_runner.run_graph(scenario, tmp_path, domain_id=domain_id,
-                                      peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+        code = graph_runner.run_graph(scenario, tmp_path, domain_id=domain_id, on_started=intruder.stop_with,
+                                      peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S, write_outputs=False)
     finally:
         intruder.close()
     assert code == 0
     assert intruder.sent > 50
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    # the summary as ``ft report`` computes it from the log (what run_graph writes: test_graph_determinism)
+    summary = write_run_outputs(tmp_path, figures=False)
     assert summary["success"] is True
     assert summary["peak_ee_deviation_m"] < 0.01  # the foreign [500, ...] gave 0.140 m before
     assert summary["foreign_messages"] >= 2

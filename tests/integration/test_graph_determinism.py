@@ -173,7 +173,9 @@ MOMENTUM_CASES = {
 def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any, tmp_path: Path, case: str) -> None:
     """``detection.method: momentum``: the node graph detects the failure from what the supervisor
     measures (it does not subscribe to /ft/fault_truth), and both layouts give the direct runner's
-    positions and residuals to 1e-12 and the same detection (joint, onset, effectiveness estimate)."""
+    positions and residuals to 1e-12, the same detection (joint, onset, effectiveness estimate) and the
+    same events at the same steps. serial_observer_gain1 is strategy track: stage II ends when the
+    brake holds (measured), decided by the supervisor and the planner each from the same samples."""
     from ft_bringup.detection_scores import score  # noqa: PLC0415
     from ft_bringup.run_record import load_run  # noqa: PLC0415
 
@@ -181,9 +183,12 @@ def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any,
     sets = [x for x in graph_api.SHORT_FAILURE if not x.startswith("detection.")]
     if extra:
         sets = [x for x in sets if not x.startswith("faults.")] + extra
+    # cut at 1.3 s: the detection (<= 0.99 s), the recovery (until <= 1.07 s) and the five-bar's refined
+    # estimate (1.16 s) are in the run; the rest of the 2 s path adds nothing new (FT_GRAPH_LONG=1: all)
+    sets += [] if graph_api.LONG else ["run.duration_s=1.3"]
     scenario = graph_api.load(name, sets)
     dt_ns = round(scenario.run.dt_s * 1e9)
-    runs, residuals, found = {}, {}, {}
+    runs, residuals, found, events = {}, {}, {}, {}
     for mode in ("separate", "composed", "direct"):
         if mode == "direct":
             run_direct(scenario, tmp_path / mode)
@@ -193,8 +198,15 @@ def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any,
             assert rc == 0, mode
         runs[mode] = positions(tmp_path / mode / "run.mcap", dt_ns)
         residuals[mode] = residual_rows(tmp_path / mode / "run.mcap")
-        found[mode] = score(scenario, load_run(tmp_path / mode / "run.mcap").events)["true_failures"]
+        logged = load_run(tmp_path / mode / "run.mcap").events
+        found[mode] = score(scenario, logged)["true_failures"]
+        events[mode] = [(e["event"], e["step"]) for e in logged
+                        if e.get("source") != "simulator" and e["event"] != "RUN_END"]
     (failure,) = found["direct"]
+    if scenario.recovery.strategy == "track":
+        steps = dict(events["direct"])
+        assert "SAFE_STOP" not in steps and steps["EMERGENCY_END"] - steps["FAILURE_DETECTED"] <= 10
+        assert steps["RECOVERY_START"] == steps["EMERGENCY_END"]
     assert failure["isolated_joint"] == joint and failure["detected_kind"] == kind
     if kind == "full":
         assert 0 < failure["detection_latency_s"] <= 0.01
@@ -207,3 +219,4 @@ def test_momentum_detector_in_both_layouts_and_the_direct_runner(graph_api: Any,
         worst_r = max(float(np.max(np.abs(residuals[mode][k] - residuals["direct"][k]))) for k in steps)
         assert worst <= 1e-12 and worst_r <= 1e-12, (mode, worst, worst_r)
         assert found[mode] == found["direct"], mode
+        assert events[mode] == events["direct"], mode

@@ -5,6 +5,7 @@ measured state, decided by the supervisor and the planner each from the same sam
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -20,12 +21,19 @@ from ft_msgs_py.convert import stamp_ns
 
 pytestmark = pytest.mark.graph
 
+LONG = os.environ.get("FT_GRAPH_LONG") == "1"  # the paper's onset 4.7 s (tests/integration/conftest.py)
 CASES = {
-    # the paper's phi3 case after 200 ms of drift: reposition, then the position task; cut after recovery
-    "reposition": ["recovery.strategy=reposition", "run.duration_s=5.95"],
+    # the paper's phi3 case after 200 ms of drift: reposition, then the position task; cut after
+    # recovery. On a 3 s path (the failure at 47 % of it, 1.41 s: 2,860 steps) the events are the 10 s
+    # path's (FT_GRAPH_LONG=1: 5,950 steps), the repositioning takes 500 steps instead of 300
+    "reposition": ["recovery.strategy=reposition"] + (
+        ["run.duration_s=5.95"] if LONG else ["trajectory.duration_s=3.0", "faults.0.time_s=1.41",
+                                               "run.duration_s=2.86"]),
     # a 2 s path, 20 ms detection, torque limits: the recovery is stretched (cut 0.24 s into it)
     # the momentum detector and strategy track: stage II ends when the brake holds (measured), then the
-    # blend onto the moving path; cut 0.2 s into the blend
+    # blend onto the moving path; cut 0.2 s into the blend. This is serial_observer_gain1: the default
+    # suite runs it on the 2 s path (test_graph_determinism's momentum test, the same assertions), this
+    # one with FT_GRAPH_LONG=1
     "track": ["detection.method=momentum", "recovery.strategy=track", "run.duration_s=4.9"],
     "torque_limits": ["trajectory.duration_s=2.0", "faults.0.time_s=0.94", "detection.latency_s=0.02",
                       "robot.torque_limits_nm=[91.6,55.8,29.4,9.0]", "run.duration_s=1.3"],
@@ -47,6 +55,9 @@ def events(mcap: Path) -> list[tuple[str, int]]:
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_graph_layouts_and_direct_runner_agree(graph_api: Any, tmp_path: Path, case: str) -> None:
+    if case == "track" and not LONG:
+        pytest.skip("FT_GRAPH_LONG=1: strategy track at the paper's onset (on the 2 s path: "
+                    "test_graph_determinism.py::test_momentum_detector_in_both_layouts_and_the_direct_runner)")
     scenario = graph_api.load("serial_paper_gain1", CASES[case])
     dt_ns = round(scenario.run.dt_s * 1e9)
     run_direct(scenario, tmp_path / "direct")

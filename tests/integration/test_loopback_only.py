@@ -20,7 +20,7 @@ pytestmark = pytest.mark.graph
 
 
 def test_graph_children_and_runner_bind_loopback_only(tmp_path: Path, graph_api: Any, domain_id: int) -> None:
-    scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=3.0"])
+    scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=2.0"])
     seen: dict[str, list[tuple[str, str, int]]] = {}
     stop = threading.Event()
 
@@ -40,18 +40,18 @@ def test_graph_children_and_runner_bind_loopback_only(tmp_path: Path, graph_api:
 
     try:
         code = graph_runner.run_graph(scenario, tmp_path, domain_id=domain_id, on_started=watch,
-                                      peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+                                      peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S, write_outputs=False)
     finally:
         stop.set()
     assert code == 0
     # a normal run logs one message of every per-step topic per step (item 7; /clock lost some before)
-    import json
     from collections import Counter
 
     from ft_bringup.bag import read_messages
+    from ft_bringup.run_pipeline import write_run_outputs
     from ft_msgs_py import topics as T
 
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = write_run_outputs(tmp_path, figures=False)  # what ``ft report`` (and run_graph) computes
     counts = Counter(m.topic for m in read_messages(tmp_path / "run.mcap"))
     per_step = (T.CLOCK, T.JOINT_STATES, T.FAULT_TRUTH, T.EE_POSE, T.COMMANDS, T.SUPERVISOR_MODE)
     assert {t: counts[t] for t in per_step} == dict.fromkeys(per_step, summary["steps"])

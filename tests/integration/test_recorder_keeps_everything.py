@@ -18,6 +18,7 @@ import pytest
 from ft_bringup import graph_runner, process_tools
 from ft_bringup.bag import bag_info, read_messages
 from ft_bringup.recorder_node import ACCOUNTING_RECORD, ONE_PER_STEP
+from ft_bringup.run_pipeline import write_run_outputs
 from ft_msgs_py import topics as T
 
 pytestmark = pytest.mark.graph
@@ -44,7 +45,8 @@ def test_every_message_is_logged_with_the_recorder_stopped_3s(tmp_path: Path, gr
                                                               domain_id: int) -> None:
     """(A normal run's counts: ``test_loopback_only``.)"""
     stall = True
-    scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=6.0"])
+    # 4,000 steps: the stall (from 1 s after ready until 4 s after) ends with about half the run to go
+    scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=4.0"])
     done: list[bool] = []
 
     def stop_3s(rec: process_tools.ManagedProcess) -> None:
@@ -55,13 +57,13 @@ def test_every_message_is_logged_with_the_recorder_stopped_3s(tmp_path: Path, gr
 
     code = graph_runner.run_graph(scenario, tmp_path, domain_id=domain_id,
                                   on_started=(lambda g: _after_ready(g, 1.0, stop_3s)) if stall else None,
-                                  peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S)
+                                  peer_timeout_s=graph_api.RELAXED_PEER_TIMEOUT_S, write_outputs=False)
     assert code == 0
     assert done or not stall
-    steps = json.loads((tmp_path / "summary.json").read_text())["steps"]
+    summary = write_run_outputs(tmp_path, figures=False)  # what ``ft report`` (and run_graph) computes
+    steps = summary["steps"]
     counts = Counter(m.topic for m in read_messages(tmp_path / "run.mcap"))
     assert {t: counts[t] for t in PER_STEP} == dict.fromkeys(PER_STEP, steps)
-    summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["recorder_lost_messages"] == {}
     # the recorder's own accounting in the log's metadata says the same
     accounting = bag_info(tmp_path / "run.mcap")["metadata"][ACCOUNTING_RECORD]

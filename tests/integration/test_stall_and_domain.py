@@ -23,7 +23,8 @@ pytestmark = pytest.mark.graph
 
 
 def test_a_stopped_simulator_is_named_not_its_peers(tmp_path: Path, graph_api: Any, domain_id: int) -> None:
-    scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=5.0"])
+    # 3,000 steps: the simulator is stopped 1 s after ready (a few hundred steps in), for 3 s
+    scenario = graph_api.load("serial_nominal", ["trajectory.duration_s=3.0"])
     stalled: list[float] = []
 
     def stall(group: process_tools.ProcessGroup) -> None:
@@ -39,7 +40,8 @@ def test_a_stopped_simulator_is_named_not_its_peers(tmp_path: Path, graph_api: A
 
         threading.Thread(target=run, daemon=True).start()
 
-    code = graph_runner.run_graph(scenario, tmp_path, domain_id=domain_id, peer_timeout_s=1.0, on_started=stall)
+    code = graph_runner.run_graph(scenario, tmp_path, domain_id=domain_id, peer_timeout_s=1.0, on_started=stall,
+                                  write_outputs=False)
     assert stalled, "the simulator was never stopped"
     log = (tmp_path / "graph" / "logs" / f"{T.SIMULATOR_NODE}.log").read_text()
     assert code == 0, log

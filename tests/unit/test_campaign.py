@@ -4,6 +4,7 @@ equal single ``ft run``s, a failing point recorded as a row, ``--resume`` skippi
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -33,6 +34,23 @@ def write_spec(tmp_path: Path, text: str, name: str = "spec.yaml") -> Path:
     path = tmp_path / name
     path.write_text(text)
     return path
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _reap_dask_offload_thread() -> Iterator[None]:
+    """A client of ``dask.distributed`` starts the thread of its module-wide offload executor and leaves
+    it running; with it, every later direct run in this pytest process writes its log in-process
+    (``log_feed.writer_process_possible``: no fork beside another thread). After this module's
+    campaigns: a fresh (idle) executor in its place, the used one shut down and its thread joined."""
+    yield
+    import sys
+    from concurrent.futures import ThreadPoolExecutor
+
+    utils = sys.modules.get("distributed.utils")
+    if utils is not None:
+        used, utils._offload_executor = utils._offload_executor, ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="Dask-Offload")
+        used.shutdown(wait=True)
 
 
 @pytest.fixture(autouse=True)
