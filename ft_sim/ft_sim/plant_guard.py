@@ -61,7 +61,7 @@ def check_new_state(q: np.ndarray | Sequence[float], qd: np.ndarray | Sequence[f
     # the fast path on Python floats: finite sums first (max() is not NaN-safe), then the fastest joint
     ql = q.tolist() if isinstance(q, np.ndarray) else list(q)
     qdl = qd.tolist() if isinstance(qd, np.ndarray) else list(qd)
-    if math.isfinite(sum(ql) + sum(qdl)) and max(map(abs, qdl), default=0.0) <= max_speed_rad_s:
+    if math.isfinite(sum(ql) + sum(qdl)) and (not qdl or max(map(abs, qdl)) <= max_speed_rad_s):
         return
     speed = np.abs(np.asarray(qd, dtype=float))
     top = float(np.max(speed))

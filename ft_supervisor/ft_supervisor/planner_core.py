@@ -69,6 +69,8 @@ class PlannerCore:
         # NominalAhead rows (and their flat desired rows), where the kinematics has them
         ahead = getattr(kinematics, "nominal_ahead", None)
         self._ahead = None if ahead is None else ahead.row_and_flat
+        self._active_seen: np.ndarray | None = None
+        self._active_mask = b""
 
     def path(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose, velocity, acceleration) of the end effector on the original path at path time tau [s]."""
@@ -93,7 +95,10 @@ class PlannerCore:
         if mode.detected_step < 0:
             tau = t - mode.path_time_offset_s
             if self._ahead is not None:  # the nominal motion and path evaluated in blocks (same numbers)
-                q, qd, qdd, pose, vel, acc, flat = self._ahead(step, self.dt_s, mode.path_time_offset_s, controlled)
+                if mode.active is not self._active_seen:  # a mode's arrays never change: its mask once
+                    self._active_seen, self._active_mask = mode.active, mode.active.tobytes()
+                q, qd, qdd, pose, vel, acc, flat = self._ahead(step, self.dt_s, mode.path_time_offset_s, controlled,
+                                                               self._active_mask)
                 self._last = q
                 out = DesiredState(step, q, qd, qdd, controlled, float(tau), pose, vel, acc)
                 out.flat = flat  # the block's flat row of this step: its to_array()

@@ -98,14 +98,16 @@ class NominalAhead:
     def row(self, step: int, dt_s: float, offset_s: float) -> NominalRow:
         return self.row_and_flat(step, dt_s, offset_s)[:6]
 
-    def row_and_flat(self, step: int, dt_s: float, offset_s: float,
-                     controlled: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    def row_and_flat(self, step: int, dt_s: float, offset_s: float, controlled: np.ndarray | None = None,
+                     mask: bytes | None = None) -> tuple[np.ndarray, ...]:
         """``row`` and, seventh, the step's flat ``desired_layout(n)`` row (read-only): the step, the six
         vectors, the path time and ``controlled`` (bool (n,), None: zeros) in their places, i.e. the
         ``DesiredState.to_array()`` of the planner's nominal phase. Another ``controlled`` than the
-        block's starts a new block (the rows handed out never change)."""
+        block's starts a new block (the rows handed out never change). ``mask``: ``controlled.tobytes()``
+        where the caller has it."""
         key = (dt_s, offset_s)
-        mask = b"" if controlled is None else controlled.tobytes()
+        if mask is None:
+            mask = b"" if controlled is None else controlled.tobytes()
         if not (self._start <= step < self._end and key == self._key and mask == self._controlled):
             count = self._steps if step == self._end and key == self._key else min(8, self._steps)
             self._fill(step, count, dt_s, offset_s, controlled)
