@@ -3,7 +3,7 @@ is killed (SIGKILL or SIGTERM) or stopped for 3 s (SIGSTOP, SIGCONT) at a random
 Every run must end within ``END_BOUND_S`` of the disturbance (``RUN_BOUND_S`` in all) with an exit
 code of the table, a finalized log or one ``ft recover`` repairs, and no process left behind.
 
-The default suite runs 2; ``FT_SOAK=full`` (``make soak-full``) runs 50, and
+The default suite runs 2 on a 2 s path; ``FT_SOAK=full`` (``make soak-full``) runs 50 on a 3 s path, and
 ``FT_SOAK_SEED`` fixes the random choices (default: a new seed, printed).
 """
 
@@ -30,6 +30,9 @@ RUNS = 50 if FULL else 2
 #: Bound after the disturbance: peer timeout (1 s) + stopping (each node's flush <= 4 s, the recorder's
 #: drain, escalation to SIGTERM after 10 s and SIGKILL after 3 more) on a loaded 2-core machine.
 END_BOUND_S = 45.0
+#: The path [s]: 2,000 or 3,000 steps (5 to 10 s separate on a loaded machine); the disturbance comes
+#: within the path's duration of wall time after the graph is ready, so inside the run
+PATH_S = 3.0 if FULL else 2.0
 RUN_BOUND_S = 150.0  # start-up (<= 60 s) + the 3 s path + END_BOUND_S
 NODES = {"ft_simulator": "ft_simulator_node", "ft_controller": "ft_controller_node",
          "ft_supervisor": "ft_supervisor_node", "ft_planner": "ft_planner_node", "ft_recorder": "ft_recorder_node"}
@@ -58,10 +61,10 @@ def _children(pid: int) -> dict[str, int]:
 
 def one_run(tmp: Path, rng: random.Random, index: int) -> dict[str, object]:
     node, action = rng.choice(list(NODES)), rng.choice(ACTIONS)
-    delay = rng.uniform(0.0, 3.0)  # into a 3,000-step run (about 4 s separate, more under load)
+    delay = rng.uniform(0.0, PATH_S)
     out = tmp / f"run{index}"
     argv = [sys.executable, "-m", "ft_bringup.cli", "run", "serial_nominal", "--runner", "graph",
-            "--set", "trajectory.duration_s=3.0", "--out", str(out), "--no-figures", "--quiet"]
+            "--set", f"trajectory.duration_s={PATH_S}", "--out", str(out), "--no-figures", "--quiet"]
     p = process_tools.start_process("ft", argv)
     t0 = time.monotonic()
     kids: dict[str, int] = {}

@@ -123,22 +123,20 @@ def test_supervisor_reads_no_truth_with_the_momentum_detector():
         latency.update(sim.sample(), None, np.zeros(4))
 
 
-def test_serial_observer_detects_isolates_and_recovers(tmp_path):
+def test_serial_observer_detects_isolates_and_recovers(direct_arrays):
     """serial_observer_gain1: phi3 fails at 4.7 s; found and isolated within 10 ms from q, qd and the
     commands, and the arm recovers onto the path (the 200 ms oracle's arm cannot). The truth handed to
     the simulator's log is not the supervisor's business: the same run with a garbage truth (every
     actuator FAILED at every step) gives the same motion."""
     from ft_bringup.detection_scores import score  # noqa: PLC0415
-    from ft_bringup.run_record import load_run  # noqa: PLC0415
 
     s = load_scenario("serial_observer_gain1")
-    arrays = simulate(s, tmp_path / "run.mcap")
-    rec = load_run(tmp_path / "run.mcap")
-    (failure,) = score(s, rec.events)["true_failures"]
+    arrays = direct_arrays(s)  # also test_track_recovery's; its events as the log reads them back
+    (failure,) = score(s, arrays.events)["true_failures"]
     assert failure["isolated_joint"] == "phi3" and failure["detected_kind"] == "full"
     assert 0.0 < failure["detection_latency_s"] <= 0.010
-    assert not score(s, rec.events)["false_alarms"]
-    names = [e["event"] for e in rec.events]
+    assert not score(s, arrays.events)["false_alarms"]
+    names = [e["event"] for e in arrays.events]
     assert "SAFE_STOP" not in names and "RECOVERY_END" in names
     end = build_planner_core(s).path(s.trajectory.duration_s)[0]
     assert np.linalg.norm(arrays.ee_pose[-1, :2] - end[:2]) < 1e-3

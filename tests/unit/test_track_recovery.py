@@ -71,12 +71,12 @@ def test_rest_watch_needs_consecutive_samples_after_the_detection():
 
 
 @pytest.fixture(scope="module")
-def tracked():
+def tracked(direct_arrays):
     """The paper's phi3 case with the momentum detector, gain sets I and II, strategy track."""
     out = {}
     for gains in ("1", "2"):
         s = load_scenario(f"serial_observer_gain{gains}", ["recovery.strategy=track"])
-        arrays = simulate(s)
+        arrays = direct_arrays(s)  # gain set I: also test_momentum_detection's
         out[gains] = (s, arrays, compute_summary(arrays.record(s)))
     return out
 
