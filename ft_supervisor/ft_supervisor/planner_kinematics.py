@@ -172,7 +172,6 @@ class SerialPlannerKinematics:
         (``NominalAhead``)."""
         return self._ahead.row(step, dt_s, offset_s)
 
-
     def locked_angles(self, mode: SupervisorOutput, q: np.ndarray) -> dict[int, float]:
         return {j: float(q[j]) for j in mode.failed.nonzero()[0].tolist()}
 
