@@ -12,10 +12,9 @@ from typing import Protocol
 
 import numpy as np
 
+from ft_robot_models.arrays import float_copy
 from ft_robot_models.friction import COULOMB_SMOOTHING_RAD_S
 from ft_robot_models.robot_model import RobotDynamics
-
-_FLOAT = np.dtype(float)
 
 
 class Manipulator(Protocol):
@@ -91,8 +90,8 @@ class SerialManipulator:
     def distribute(
         self, tau_c: np.ndarray, q: np.ndarray, controlled: tuple[int, ...], weights: np.ndarray
     ) -> np.ndarray:
-        if tuple(controlled) == self._all:  # every joint controlled: a copy (a float array's own copy)
-            return tau_c.copy() if type(tau_c) is np.ndarray and tau_c.dtype == _FLOAT else np.array(tau_c, dtype=float)
+        if tuple(controlled) == self._all:  # every joint controlled: a copy
+            return float_copy(tau_c)
         tau = np.zeros(self.n)
         tau[list(controlled)] = tau_c
         return tau

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-_FLOAT = np.dtype(float)
+from ft_robot_models.arrays import float_copy
 
 
 @dataclass(frozen=True)
@@ -52,9 +52,7 @@ class Sensor:
 
     def measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured (q [rad], qd [rad/s]); new arrays, exact copies when the model is exact."""
-        # float arrays (the plants' states) copied, anything else converted
-        q_m = q.copy() if type(q) is np.ndarray and q.dtype == _FLOAT else np.array(q, dtype=float)
-        qd_m = qd.copy() if type(qd) is np.ndarray and qd.dtype == _FLOAT else np.array(qd, dtype=float)
+        q_m, qd_m = float_copy(q), float_copy(qd)
         if self._exact:
             return q_m, qd_m
         m = self.model

@@ -222,9 +222,7 @@ class SerialPlant:
         qd_start = self.qd.copy() if any_brake else self.qd
         self.brake_torque = np.zeros(n) if any_brake else self._no_brake_torque  # the same: read-only
         if self._plain and not any_brake:  # every joint free, no friction, no brake: ``_integrate``'s first case
-            q, qd, h, accel = self.q, self.qd, self.dt_s / self.substeps, self._aba
-            for _ in range(self.substeps):
-                q, qd = rk4_second_order(accel, q, qd, h, applied)
+            q, qd = self._rk4_held(self.q, self.qd, applied)
             check_new_state(q, qd, k, self.joint_names, self.max_speed_rad_s)
             self.q, self.qd = q, qd
         elif self._free.size:
@@ -236,6 +234,14 @@ class SerialPlant:
             )
             if lock_now.any():
                 self._lock(np.flatnonzero(lock_now), self.step_index)
+
+    def _rk4_held(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The substeps of one control period of the active model without friction or brake: RK4 on
+        ``aba`` with ``tau`` [N m] held (q [rad], qd [rad/s] of the active model's joints)."""
+        accel, h = self._aba, self.dt_s / self.substeps  # aba(model, data, q, qd, tau): tau held last
+        for _ in range(self.substeps):
+            q, qd = rk4_second_order(accel, q, qd, h, tau)
+        return q, qd
 
     def _integrate(self, applied: np.ndarray, braked: np.ndarray, any_brake: bool) -> None:
         model, data, aba = self._model, self._data, pin.aba
@@ -249,9 +255,7 @@ class SerialPlant:
         has_visc, has_coul = self._has_visc, self._has_coul
         h = self.dt_s / self.substeps
         if not (has_visc or has_coul or any_brake):
-            accel = self._aba  # aba(model, data, q, qd, tau): tau held as the last argument
-            for _ in range(self.substeps):
-                q, qd = rk4_second_order(accel, q, qd, h, tau)
+            q, qd = self._rk4_held(q, qd, tau)
         else:
             brake = self.brake
             stages: list[np.ndarray] = []
